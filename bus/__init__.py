@@ -1,0 +1,1 @@
+"""Virtual time, buses and endpoints: the emulator's transport layer (stdlib and pyserial only)."""

@@ -1,0 +1,209 @@
+"""A virtual I2C bus: 7-bit addressing, ACK/NACK per byte, START / repeated START / STOP, general
+call, clock stretching, and per-byte timing at the bus clock.
+
+Targets are made only of hooks, in the manner of cocotbext-i2c's `I2cDevice`:
+
+    on_start(read)      the target was addressed (after START or repeated START) for a read or write
+    on_write(byte)      a data byte arrived; return True to ACK it
+    on_read()           the master clocks a byte out of the target; return it (0..255)
+    on_stop()           STOP, or a repeated START that ends the target's part in the transaction
+
+The master (the Uno's TWI, `firmware_sim/arduino/wire.py`) drives the bus with `start`, `address`,
+`write`, `read` and `stop`; each returns what it cost in virtual nanoseconds so the master's CPU can
+account for it. The bus itself never advances the clock: the master calls it at the instant the
+transaction starts and charges the returned duration to its own time line.
+
+Timing: one byte is 9 SCL periods (8 data bits and the ACK bit); START and STOP cost one period
+each; a target may stretch the clock after a byte (`stretch_ns`), as an MSSP slave with SEN set
+holds SCL low until its firmware has handled the byte.
+
+Misuse by a master (a byte with no START, a read from the general-call address) is logged and
+NACKed, never raised: the emulator must survive whatever a host makes the master do.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+log = logging.getLogger(__name__)
+
+#: 0x00-0x07 (general call, CBUS, HS-mode codes, ...) and 0x78-0x7F (10-bit prefix, reserved)
+RESERVED_ADDRESSES = frozenset(range(0x00, 0x08)) | frozenset(range(0x78, 0x80))
+GENERAL_CALL = 0x00
+
+
+class I2CTarget:
+    """Base class of every I2C target: override the hooks you need."""
+
+    #: 7-bit address; set by the rig (the real boards take theirs from firmware constants or pins)
+    address: int | None = None
+    name: str = "target"
+    #: targets that act on the general-call address (0x00), e.g. the ADS1115's reset
+    responds_to_general_call: bool = False
+    #: SCL held low after each byte while the target's firmware reacts
+    stretch_ns: int = 0
+
+    def on_start(self, read: bool) -> None:
+        pass
+
+    def on_write(self, byte: int) -> bool:
+        return True
+
+    def on_read(self) -> int:
+        return 0xFF
+
+    def on_stop(self) -> None:
+        pass
+
+
+class DuplicateAddress(ValueError):
+    pass
+
+
+@dataclass
+class I2CTransaction:
+    """One addressed segment: START (or repeated START), address, data, ending at STOP or Sr."""
+
+    t_ns: int
+    bus: str
+    address: int
+    read: bool
+    address_ack: bool
+    data: list[int] = field(default_factory=list)
+    acks: list[bool] = field(default_factory=list)
+    end: str = "stop"  # "stop" or "restart"
+    duration_ns: int = 0
+
+    def as_record(self) -> dict:
+        return {"t_ns": self.t_ns, "kind": "i2c", "bus": self.bus, "addr": self.address,
+                "rw": "r" if self.read else "w", "addr_ack": self.address_ack,
+                "data": list(self.data), "acks": list(self.acks), "end": self.end,
+                "duration_ns": self.duration_ns}
+
+
+class I2CBus:
+    """One bus segment shared by a master and any number of targets."""
+
+    def __init__(self, now: Callable[[], int], clock_hz: float = 100_000.0, name: str = "i2c0",
+                 trace: Callable[[dict], None] | None = None):
+        self._now = now
+        self.name = name
+        self.clock_hz = clock_hz
+        self.trace = trace
+        self._targets: dict[int, I2CTarget] = {}
+        self._general: list[I2CTarget] = []
+        self._active: list[I2CTarget] = []   # targets taking part in the current segment
+        self._read = False
+        self._in_transaction = False
+        self._record: I2CTransaction | None = None
+        self.transactions = 0
+
+    # --- wiring -----------------------------------------------------------------------------
+    def attach(self, target: I2CTarget, address: int | None = None) -> None:
+        addr = target.address if address is None else address
+        if addr is None or not 0 <= addr <= 0x7F:
+            raise ValueError(f"{target.name}: I2C address must be 7-bit (0..127), got {addr!r}")
+        if addr in self._targets:
+            raise DuplicateAddress(f"I2C address {addr} (0x{addr:02X}) on {self.name} is claimed by both "
+                                   f"{self._targets[addr].name} and {target.name}")
+        if addr in RESERVED_ADDRESSES:
+            log.warning("%s: %s uses reserved I2C address 0x%02X", self.name, target.name, addr)
+        target.address = addr
+        self._targets[addr] = target
+        if target.responds_to_general_call:
+            self._general.append(target)
+
+    def targets(self) -> dict[int, I2CTarget]:
+        return dict(self._targets)
+
+    # --- timing -----------------------------------------------------------------------------
+    @property
+    def period_ns(self) -> int:
+        return int(round(1e9 / self.clock_hz))
+
+    def byte_ns(self, target_stretch_ns: int = 0) -> int:
+        return 9 * self.period_ns + target_stretch_ns
+
+    # --- master primitives ------------------------------------------------------------------
+    def start(self) -> int:
+        """START, or a repeated START when a transaction is open."""
+        if self._in_transaction:
+            self._end_segment("restart")
+        self._in_transaction = True
+        return self.period_ns
+
+    def address(self, addr: int, read: bool) -> tuple[bool, int]:
+        if not self._in_transaction:
+            log.warning("%s: address byte 0x%02X sent without START; ignored", self.name, addr)
+            return False, self.byte_ns()
+        addr &= 0x7F
+        self._read = read
+        if addr == GENERAL_CALL:
+            if read:
+                log.warning("%s: read from the general-call address; nobody answers", self.name)
+                self._active = []
+            else:
+                self._active = list(self._general)
+        else:
+            target = self._targets.get(addr)
+            self._active = [target] if target is not None else []
+        ack = bool(self._active)
+        self._record = I2CTransaction(self._now(), self.name, addr, read, ack,
+                                      duration_ns=self.period_ns)
+        for t in self._active:
+            t.on_start(read)
+        cost = self.byte_ns(self._stretch())
+        self._record.duration_ns += cost
+        return ack, cost
+
+    def write(self, byte: int) -> tuple[bool, int]:
+        byte &= 0xFF
+        if not self._in_transaction or self._read or not self._active:
+            if not self._in_transaction or self._read:
+                log.warning("%s: data byte 0x%02X written outside a write transaction", self.name, byte)
+            return False, self._note(byte, False, self.byte_ns())
+        ack = False
+        for t in self._active:
+            ack = bool(t.on_write(byte)) or ack
+        return ack, self._note(byte, ack, self.byte_ns(self._stretch()))
+
+    def read(self, ack: bool) -> tuple[int, int]:
+        """Clock one byte out of the target; `ack` is the master's answer (False on the last byte)."""
+        if not self._in_transaction or not self._read or not self._active:
+            if not self._in_transaction or not self._read:
+                log.warning("%s: read clocked outside a read transaction", self.name)
+            return 0xFF, self._note(0xFF, ack, self.byte_ns())  # SDA floats high: pull-ups read 0xFF
+        byte = self._active[0].on_read() & 0xFF
+        return byte, self._note(byte, ack, self.byte_ns(self._stretch()))
+
+    def stop(self) -> int:
+        if self._in_transaction:
+            self._end_segment("stop")
+        self._in_transaction = False
+        return self.period_ns
+
+    # --- internals --------------------------------------------------------------------------
+    def _stretch(self) -> int:
+        return max((t.stretch_ns for t in self._active), default=0)
+
+    def _note(self, byte: int, ack: bool, cost_ns: int) -> int:
+        if self._record is not None:
+            self._record.data.append(byte)
+            self._record.acks.append(ack)
+            self._record.duration_ns += cost_ns
+        return cost_ns
+
+    def _end_segment(self, how: str) -> None:
+        for t in self._active:
+            t.on_stop()
+        self._active = []
+        rec = self._record
+        self._record = None
+        if rec is not None:
+            self.transactions += 1
+            rec.end = how
+            rec.duration_ns += self.period_ns if how == "stop" else 0
+            if self.trace is not None:
+                self.trace(rec.as_record())

@@ -1,0 +1,1 @@
+"""Emulated chips, board firmware, the Arduino runtime, sketches and rigs."""

@@ -1,0 +1,143 @@
+"""`Serial` on the ATmega328P: USART0 with the AVR core's 64-byte RX and TX rings.
+
+The core's rings are indexed head/tail buffers of SERIAL_RX_BUFFER_SIZE = SERIAL_TX_BUFFER_SIZE =
+64 bytes that keep one slot free, so each holds 63 bytes. A byte that arrives while the RX ring is
+full is dropped (the core's RX interrupt discards it); `rx_dropped` counts them. On the TX side the
+USART adds its data register and shift register, so up to 65 bytes can be in flight; `write()`
+blocks (busy-waits, as the core does with interrupts on) until the oldest leaves.
+
+During the bootloader window the sketch is not running and Optiboot consumes what arrives, so
+bytes are swallowed (counted in `rx_swallowed`).
+
+`print`/`println` follow Arduino's `Print`: integers in decimal (or a base), floats with 2
+decimals, strings as their bytes; `println` appends CR LF.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from firmware_sim.arduino.uno import Uno
+
+RING_SIZE = 64
+RING_CAPACITY = RING_SIZE - 1
+TX_IN_FLIGHT = RING_CAPACITY + 2  # ring + UDR0 + shift register
+DEC, HEX, OCT, BIN = 10, 16, 8, 2
+
+
+class HardwareSerial:
+    def __init__(self, uno: "Uno"):
+        self.uno = uno
+        self._rx: deque[int] = deque()
+        self.baud: int | None = None
+        self.rx_dropped = 0
+        self.rx_swallowed = 0
+
+    def reset(self) -> None:
+        self._rx.clear()
+        self.baud = None
+
+    # --- USART receive interrupt ------------------------------------------------------------
+    def on_rx_byte(self, byte: int) -> None:
+        if self.uno.booting or self.baud is None:
+            self.rx_swallowed += 1
+            return
+        if len(self._rx) >= RING_CAPACITY:
+            self.rx_dropped += 1
+            return
+        self._rx.append(byte)
+        self.uno.wake()
+
+    # --- the Arduino API --------------------------------------------------------------------
+    def begin(self, baud: int) -> None:
+        self.uno.output()
+        self.baud = int(baud)
+        # both directions of the 16U2 bridge follow the sketch's rate
+        self.uno.rx_line.baud = self.baud
+        self.uno.tx_line.baud = self.baud
+
+    def end(self) -> None:
+        self.flush()
+        self.baud = None
+
+    def available(self) -> int:
+        self.uno.charge(1_000)
+        self.uno.sync()
+        if self._rx:
+            self.uno.output()  # the sketch will act on what it sees
+        return len(self._rx)
+
+    def availableForWrite(self) -> int:
+        self.uno.sync()
+        return max(0, RING_CAPACITY - self._tx_ring_fill(self.uno.t))
+
+    def read(self) -> int:
+        self.uno.charge(2_000)
+        self.uno.sync()
+        if not self._rx:
+            return -1
+        self.uno.output()
+        return self._rx.popleft()
+
+    def peek(self) -> int:
+        self.uno.charge(1_000)
+        self.uno.sync()
+        return self._rx[0] if self._rx else -1
+
+    def write(self, data: int | bytes | bytearray | str) -> int:
+        if isinstance(data, int):
+            data = bytes((data & 0xFF,))
+        elif isinstance(data, str):
+            data = data.encode("latin-1", "replace")
+        if self.baud is None:
+            return 0  # USART not enabled: the core's write would hang; nothing leaves the pin
+        self.uno.output()
+        line = self.uno.tx_line
+        for b in data:
+            self.uno.charge(5_000)
+            in_flight = self._in_flight(self.uno.t)
+            if in_flight >= TX_IN_FLIGHT:
+                # wait for the oldest byte's stop bit
+                self.uno.t = line.idle_at() - (TX_IN_FLIGHT - 1) * line.byte_ns
+            self.uno.sync()
+            line.send((b,), at_ns=self.uno.t)
+        return len(data)
+
+    def flush(self) -> None:
+        """Wait until every queued byte has left the pin (Arduino 1.0 semantics)."""
+        self.uno.t = max(self.uno.t, self.uno.tx_line.idle_at())
+        self.uno.sync()
+
+    def print(self, value: object, base: int = DEC) -> int:
+        return self.write(_format(value, base))
+
+    def println(self, value: object = "", base: int = DEC) -> int:
+        return self.write(_format(value, base) + "\r\n")
+
+    # --- internals --------------------------------------------------------------------------
+    def _in_flight(self, t: int) -> int:
+        line = self.uno.tx_line
+        remaining = line.idle_at() - t
+        return 0 if remaining <= 0 else -(-remaining // line.byte_ns)
+
+    def _tx_ring_fill(self, t: int) -> int:
+        return max(0, self._in_flight(t) - 2)
+
+
+def _format(value: object, base: int) -> str:
+    if isinstance(value, bool):
+        value = int(value)
+    if isinstance(value, int):
+        if base == DEC:
+            return str(value)
+        digits = {HEX: "x", OCT: "o", BIN: "b"}.get(base)
+        if digits is None:
+            raise ValueError(f"unsupported base {base}")
+        return format(value & 0xFFFFFFFF if value < 0 else value, digits).upper()
+    if isinstance(value, float):
+        return f"{value:.2f}"
+    if isinstance(value, (bytes, bytearray)):
+        return value.decode("latin-1")
+    return str(value)

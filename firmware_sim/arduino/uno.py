@@ -1,0 +1,331 @@
+"""Arduino Uno (ATmega328P at 16 MHz with the ATmega16U2 USB-serial bridge) running a sketch.
+
+Follows the AVR Arduino core as restated in `specs/devices.md` ("Arduino Uno core and Wire").
+
+How a sketch runs in virtual time
+---------------------------------
+The CPU keeps its own time line `t` (ns). Sketch code between API calls costs nothing; every API
+call charges what the AVR core spends on it (`COST_NS`), and calls that block on hardware
+(`delay`, a full serial TX ring, a TWI transaction) advance `t` by the time the hardware takes.
+Whenever the sketch is about to observe or affect the rest of the world at a time later than the
+scheduler's `now`, the Uno first runs the scheduler up to `t` (`sync()`), so the regulators, plant
+and serial lines are exactly where they would be at that instant.
+
+`loop()` is called back to back, each pass costing `LOOP_OVERHEAD_NS` (the core's `main()` loop
+and `serialEventRun()`). A pass that produced no output and read only inputs that change at known
+instants (serial RX, digital and analog pins set by the rig's wiring, `millis()`/`micros()`) is
+followed by identical passes until one of those inputs changes, so the Uno sleeps until then: the
+next `millis()` or `micros()` step it read, or a wake-up from an input change. This is exact for
+sketches whose behaviour depends on inputs and time, which is what Arduino sketches are written to
+do; a sketch that counts loop passes as a clock must set `spin_exact = True` and pays a Python call
+per pass.
+
+Reset and bootloader
+--------------------
+Opening the USB port pulses DTR, which resets the 328P through its 100 nF capacitor. Optiboot then
+listens for an STK500 upload for `BOOT_WINDOW_NS` (its 1 s watchdog timeout, within the 0.5-1.5 s
+of `specs/devices.md`), swallowing whatever arrives, and starts the sketch. `millis()` counts from
+the start of the sketch (Timer0 is set up by the core's `init()`).
+
+Not modelled: interrupts from sketches (`attachInterrupt`), EEPROM, sleep modes, the watchdog, and
+the 16U2's own buffering latency (bytes reach the host at the end of their stop bit).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Callable
+
+from bus.clock import MS, US, Event, Simulator
+from bus.i2c import I2CBus
+from bus.uart import UartLine
+
+from firmware_sim.arduino.hardware_serial import HardwareSerial
+from firmware_sim.arduino.pins import PinBank
+from firmware_sim.arduino.wire import TwoWire
+
+log = logging.getLogger(__name__)
+
+F_CPU = 16_000_000
+#: Timer0 overflows every 64 * 256 cycles = 1.024 ms; millis() adds 1 per overflow plus a
+#: correction every 125/3 overflows (the core's FRACT_INC = 3, FRACT_MAX = 125)
+TIMER0_OVERFLOW_NS = 64 * 256 * 1_000_000_000 // F_CPU
+#: micros() resolution: Timer0 ticks every 64 cycles = 4 µs
+MICROS_TICK_NS = 64 * 1_000_000_000 // F_CPU
+
+#: the core's main() loop plus serialEventRun() between two loop() calls
+LOOP_OVERHEAD_NS = 1 * US
+#: CPU time of API calls that do not block (cycle counts of the AVR core, rounded)
+COST_NS = {
+    "pinMode": 3 * US,
+    "digitalWrite": 3_500,        # ~56 cycles: pin-to-port lookups, PWM turn-off, SREG save
+    "digitalRead": 3_000,
+    "analogWrite": 6 * US,
+    "analogRead": 112 * US,       # 13 ADC clocks at 125 kHz (prescaler 128) plus set-up
+    "serial_read": 2 * US,
+    "serial_write": 5 * US,       # ring-buffer insert with interrupts off
+    "clock": 2 * US,              # millis() / micros(): SREG save, cli, read, restore
+}
+
+BOOT_WINDOW_NS = 1000 * MS
+CPU_PRIORITY = 10   # after the hardware events of the same instant
+
+
+class BoardReset(Exception):
+    """Unwinds a sketch that was running when the board was reset."""
+
+
+class UsbSerial:
+    """The 16U2 bridge as the host sees it: bytes in from USB, bytes out to USB, DTR."""
+
+    def __init__(self, uno: "Uno"):
+        self.uno = uno
+        self._sinks: list[Callable[[bytes], None]] = []
+        self.opened = False
+
+    def attach(self, sink: Callable[[bytes], None]) -> None:
+        """Register a receiver of bytes bound for the host (called in the simulation thread)."""
+        self._sinks.append(sink)
+
+    def detach(self, sink: Callable[[bytes], None]) -> None:
+        if sink in self._sinks:
+            self._sinks.remove(sink)
+
+    def host_write(self, data: bytes) -> None:
+        """Bytes from the host, entering the 328P's RX line at the current virtual time."""
+        self.uno.rx_line.send(data)
+
+    def host_open(self, dtr: bool = True) -> None:
+        """The host opened the port; with DTR asserted (pyserial's default) the board resets."""
+        self.opened = True
+        if dtr:
+            self.uno.reset()
+
+    def host_close(self) -> None:
+        self.opened = False
+
+    def to_host(self, byte: int) -> None:
+        data = bytes((byte,))
+        for sink in list(self._sinks):
+            sink(data)
+
+
+class Sketch:
+    """Base class of sketches: subclass it, write `setup()` and `loop()` with the Arduino API.
+
+    The API is reached through the sketch itself (`self.millis()`, `self.Serial`, `self.Wire`,
+    `self.digitalWrite(...)`), so one sketch class can run on many boards at once.
+    """
+
+    #: set True if the sketch uses loop passes as a clock (see the module docstring)
+    spin_exact = False
+
+    def __init__(self, board: "Uno"):
+        self.board = board
+        self.Serial = board.serial
+        self.Wire = board.wire
+
+    def setup(self) -> None:
+        pass
+
+    def loop(self) -> None:
+        pass
+
+    # --- the Arduino API, delegated to the board ----------------------------------------------
+    def millis(self) -> int:
+        return self.board.millis()
+
+    def micros(self) -> int:
+        return self.board.micros()
+
+    def delay(self, ms: int) -> None:
+        self.board.delay_ns(int(ms) * MS)
+
+    def delayMicroseconds(self, us: int) -> None:
+        self.board.delay_ns(int(us) * US)
+
+    def pinMode(self, pin: int, mode: int) -> None:
+        self.board.pin_mode(pin, mode)
+
+    def digitalWrite(self, pin: int, value: int) -> None:
+        self.board.digital_write(pin, value)
+
+    def digitalRead(self, pin: int) -> int:
+        return self.board.digital_read(pin)
+
+    def analogRead(self, pin: int) -> int:
+        return self.board.analog_read(pin)
+
+    def analogWrite(self, pin: int, value: int) -> None:
+        self.board.analog_write(pin, value)
+
+
+class Uno:
+    """One Arduino Uno on a scheduler, with its TWI on `i2c` and its USB port as `usb`."""
+
+    def __init__(self, sim: Simulator, i2c: I2CBus, sketch_class: type[Sketch], name: str = "uno"):
+        self.sim = sim
+        self.name = name
+        self.sketch_class = sketch_class
+        self.i2c = i2c
+        self.t = 0
+        self.usb = UsbSerial(self)
+        self.pins = PinBank(self)
+        self.serial = HardwareSerial(self)
+        self.wire = TwoWire(self, i2c)
+        # the 16U2 runs its UART at whatever the sketch's Serial.begin() chose
+        self.rx_line = UartLine(sim, 9600, self.serial.on_rx_byte, name=f"{name}.rx")
+        self.tx_line = UartLine(sim, 9600, self.usb.to_host, name=f"{name}.tx")
+        self.sketch: Sketch | None = None
+        self.resets = 0
+        self._sketch_start = 0
+        self._cpu_event: Event | None = None
+        self._sleeping = False
+        self._reset_pending = False
+        self._pass_output = False
+        self._pass_wake: int | None = None
+        self.booting = False
+
+    # --- reset and boot ---------------------------------------------------------------------
+    def power_on(self) -> None:
+        """Power-on reset. Optiboot waits only after an external reset (MCUSR.EXTRF), so the
+        sketch starts at once."""
+        self._reset(bootloader=False)
+
+    def reset(self) -> None:
+        """External reset (DTR pulse or the reset button): Optiboot runs first."""
+        self._reset(bootloader=True)
+
+    def _reset(self, bootloader: bool) -> None:
+        self.resets += 1
+        if self._cpu_event is not None:
+            self._cpu_event.cancel()
+            self._cpu_event = None
+        self._reset_pending = self.sketch is not None and self._running
+        self.sketch = None
+        self.t = self.sim.now
+        self.tx_line.flush()
+        self.serial.reset()
+        self.wire.reset()
+        self.pins.reset()
+        self.booting = bootloader
+        start = self.sim.now + (BOOT_WINDOW_NS if bootloader else 0)
+        self._cpu_event = self.sim.call_at(start, self._start_sketch, priority=CPU_PRIORITY)
+
+    _running = False
+
+    def _start_sketch(self) -> None:
+        self.booting = False
+        self._reset_pending = False
+        self._cpu_event = None
+        self.t = self.sim.now
+        self._sketch_start = self.sim.now
+        self.sketch = self.sketch_class(self)
+        self._run(self.sketch.setup)
+
+    def _loop_pass(self) -> None:
+        self._cpu_event = None
+        self._sleeping = False
+        self.t = max(self.t, self.sim.now)
+        self._pass_output = False
+        self._pass_wake = None
+        self._run(self.sketch.loop, overhead=LOOP_OVERHEAD_NS)
+
+    def _run(self, body: Callable[[], None], overhead: int = 0) -> None:
+        self._running = True
+        try:
+            body()
+        except BoardReset:
+            return
+        finally:
+            self._running = False
+        self.t += overhead
+        idle = not self._pass_output and not self.sketch.spin_exact
+        if idle:
+            self._sleeping = True
+            if self._pass_wake is None:
+                return                # nothing this pass read can change on its own: wait for wake()
+            when = max(self._pass_wake, self.t)
+        else:
+            when = self.t
+        self._cpu_event = self.sim.call_at(when, self._loop_pass, priority=CPU_PRIORITY)
+
+    def wake(self) -> None:
+        """An input changed (serial byte, pin level): an idle CPU looks again now."""
+        if self._sleeping and self.sketch is not None:
+            if self._cpu_event is not None:
+                if self._cpu_event.time <= self.sim.now:
+                    return
+                self._cpu_event.cancel()
+            self._sleeping = False
+            self._cpu_event = self.sim.call_at(max(self.sim.now, self.t), self._loop_pass,
+                                               priority=CPU_PRIORITY)
+
+    # --- time -------------------------------------------------------------------------------
+    def charge(self, cost_ns: int) -> None:
+        self.t += cost_ns
+
+    def output(self) -> None:
+        """Mark the current loop pass as having had an effect (no idle skipping after it)."""
+        self._pass_output = True
+
+    def sync(self) -> None:
+        """Bring the rest of the world up to the CPU's time before touching it."""
+        if self.t > self.sim.now:
+            self.sim.run(until=self.t, stop=lambda: self._reset_pending)
+        if self._reset_pending:
+            raise BoardReset()
+
+    def _wake_at(self, when: int) -> None:
+        if self._pass_wake is None or when < self._pass_wake:
+            self._pass_wake = when
+
+    def elapsed_ns(self) -> int:
+        return self.t - self._sketch_start
+
+    def millis(self) -> int:
+        self.charge(COST_NS["clock"])
+        n = self.elapsed_ns() // TIMER0_OVERFLOW_NS
+        self._wake_at(self._sketch_start + (n + 1) * TIMER0_OVERFLOW_NS)
+        return (n + (3 * n) // 125) & 0xFFFFFFFF
+
+    def micros(self) -> int:
+        self.charge(COST_NS["clock"])
+        ticks = self.elapsed_ns() // MICROS_TICK_NS
+        self._wake_at(self._sketch_start + (ticks + 1) * MICROS_TICK_NS)
+        return (ticks * 4) & 0xFFFFFFFF
+
+    def delay_ns(self, duration_ns: int) -> None:
+        self.output()
+        if duration_ns > 0:
+            self.t += duration_ns
+            self.sync()
+
+    # --- pins -------------------------------------------------------------------------------
+    def pin_mode(self, pin: int, mode: int) -> None:
+        self.charge(COST_NS["pinMode"])
+        self.output()
+        self.sync()
+        self.pins.set_mode(pin, mode)
+
+    def digital_write(self, pin: int, value: int) -> None:
+        self.charge(COST_NS["digitalWrite"])
+        self.output()
+        self.sync()
+        self.pins.write(pin, value)
+
+    def digital_read(self, pin: int) -> int:
+        self.charge(COST_NS["digitalRead"])
+        self.sync()
+        return self.pins.read(pin)
+
+    def analog_read(self, pin: int) -> int:
+        self.charge(COST_NS["analogRead"])
+        self.sync()
+        return self.pins.analog_read(pin)
+
+    def analog_write(self, pin: int, value: int) -> None:
+        self.charge(COST_NS["analogWrite"])
+        self.output()
+        self.sync()
+        self.pins.analog_write(pin, value)
