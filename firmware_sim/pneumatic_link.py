@@ -1,0 +1,140 @@
+"""Wiring between regulator boards and the pneumatic plant, in virtual time.
+
+Moves the plant's port pressures into each board's sensor and each board's valve lines into the
+plant (`plants/pneumatics.py`). The plant and the boards advance together in ticks:
+
+- While nothing moves (the plant reports itself inactive and every board's next iteration would
+  leave its state alone), no tick is scheduled at all: holding regulators cost nothing.
+- While something moves, the next tick is chosen from each board's distance to its nearest
+  switching threshold and the rate its reading moved at over the last tick: half the predicted
+  time to the crossing, never less than the fastest board's sample period nor more than
+  `MAX_TICK_NS`. Ticks therefore shrink geometrically towards a crossing and the board acts at the
+  sample where its quantised reading crosses, as the firmware does, without a Python call per
+  sample elsewhere. Within a tick each board samples the pressure interpolated linearly between the
+  tick's ends.
+- A bus transaction with a board first brings plant and boards up to that instant (so a pressure
+  read returns the firmware's latest sample), and a register write re-plans the next tick.
+
+`tests/firmware_sim/test_pneumatic_link.py` compares this with a sample-by-sample loop.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, Sequence
+
+from bus.clock import MS, S, Event, Simulator
+from firmware_sim.pic_regulator import PicRegulator
+
+MAX_TICK_NS = 1 * MS
+#: a valve command makes the plant's flows jump; look closely for a while after one
+SETTLE_TICKS_AFTER_COMMAND = 3
+
+
+class Plant(Protocol):
+    def command(self, channel: int, inflate_on: bool, release_on: bool) -> None: ...
+    def step(self, dt_s: float) -> None: ...
+    def port_pressure_pa(self, channel: int) -> float: ...
+    def active(self) -> bool: ...
+
+
+class PneumaticLink:
+    def __init__(self, sim: Simulator, plant: Plant, boards: Sequence[PicRegulator],
+                 channels: Sequence[int] | None = None):
+        self.sim = sim
+        self.plant = plant
+        self.boards = list(boards)
+        self.channels = list(range(len(self.boards))) if channels is None else list(channels)
+        self.fast_tick_ns = min(b.profile.loop_period_ns for b in self.boards)
+        self.t = sim.now
+        self._p = [plant.port_pressure_pa(c) for c in self.channels]
+        self._rate = [0.0] * len(self.boards)   # ADRESH counts per ns over the last tick
+        self._event: Event | None = None
+        self._recent_command = 0
+        self.ticks = 0
+        for i, b in enumerate(self.boards):
+            b.on_valves = self._valve_callback(i)
+            b.on_bus = self._on_bus
+            plant.command(self.channels[i], b.inflate_on, b.release_on)
+
+    def start(self) -> None:
+        self._plan()
+
+    # --- callbacks from the boards ----------------------------------------------------------
+    def _valve_callback(self, i: int):
+        def on_valves(release_on: bool, inflate_on: bool) -> None:
+            self.plant.command(self.channels[i], inflate_on, release_on)
+            self._recent_command = SETTLE_TICKS_AFTER_COMMAND
+        return on_valves
+
+    def _on_bus(self, phase: str) -> None:
+        if phase == "start":
+            self.sync()
+        else:
+            self._plan()
+
+    # --- advancing --------------------------------------------------------------------------
+    def sync(self) -> None:
+        """Advance plant and boards from the last tick to now."""
+        now = self.sim.now
+        if now <= self.t:
+            return
+        t0, dt = self.t, now - self.t
+        self.plant.step(dt / S)
+        self.t = now
+        self.ticks += 1
+        for i, b in enumerate(self.boards):
+            p0, p1 = self._p[i], self.plant.port_pressure_pa(self.channels[i])
+            self._p[i] = p1
+            self._rate[i] = (_counts(b, p1) - _counts(b, p0)) / dt
+            b.advance(now, t0, p0, p1)
+
+    def _tick(self) -> None:
+        self._event = None
+        self.sync()
+        if self._recent_command:
+            self._recent_command -= 1
+        self._plan()
+
+    def _plan(self) -> None:
+        if self._event is not None:
+            self._event.cancel()
+            self._event = None
+        now = self.sim.now
+        dt = self._next_tick_ns(now)
+        if dt is not None:
+            self._event = self.sim.call_at(now + dt, self._tick)
+
+    def _next_tick_ns(self, now: int) -> int | None:
+        moving = self.plant.active()
+        best: int | None = None
+        for i, b in enumerate(self.boards):
+            stall_end = b.stall_end_ns(now)
+            if stall_end is not None:
+                need = max(stall_end - now, 1)
+            elif b.decide(b.reading(self._p[i])) != b.state:
+                need = max(b.next_sample_ns - now, 0)
+            elif not moving:
+                continue
+            else:
+                need = max(b.next_sample_ns - now, self._time_to_threshold(i, b))
+            best = need if best is None else min(best, need)
+        if best is None:
+            return None if not moving else MAX_TICK_NS
+        if self._recent_command:
+            best = min(best, self.fast_tick_ns)
+        return int(max(self.fast_tick_ns if moving else 1, min(MAX_TICK_NS, best)))
+
+    def _time_to_threshold(self, i: int, b: PicRegulator) -> float:
+        down, up = b.thresholds()
+        x = _counts(b, self._p[i])
+        rate = self._rate[i]
+        if rate > 0 and up is not None:
+            return 0.5 * max(up - x, 0.0) / rate
+        if rate < 0 and down is not None:
+            return 0.5 * max(x - (down + 1), 0.0) / -rate
+        return float(MAX_TICK_NS)
+
+
+def _counts(b: PicRegulator, pressure_pa: float) -> float:
+    """The board's reading as a fractional ADRESH count (the quantiser's input)."""
+    return b.sensor.output_v(pressure_pa) / 5.0 * 256.0

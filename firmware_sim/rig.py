@@ -1,0 +1,354 @@
+"""Rigs: TOML files that say which boards sit on the bus, with which firmware, driving which plant.
+
+A rig file has top-level `name`, `description`, `seed`; a `[bus]` table (`clock_hz`); an `[uno]`
+table (`sketch`: a built-in sketch name such as `standard_firmata`, a dotted module path, or a
+path to a `.py` file defining a `Sketch` subclass as `SKETCH`); and arrays of device tables:
+`[[regulator]]` (`name`, `address`, `profile`, `actuator`, `supply_kpa`, `tube_length_m`,
+`tube_bore_m`, `sensor`) and `[[actuator]]` (`name`, `rest_length_m`, `diameter_m`, `load_n`).
+Built-in rigs ship in `firmware_sim/rigs/` and are named without the suffix (`regulator-bench`).
+
+Overrides (`softloop-emu RIG --set KEY=VALUE`, `softloop://RIG?KEY=VALUE`) name a parameter:
+`seed`; `TABLE.FIELD` (`bus.clock_hz`, `uno.sketch`); `KIND.FIELD` for every device of a kind
+(`regulator.profile=c-2019`); or `DEVICE.FIELD` for one device by name (`reg38.supply_kpa=150`).
+Values are parsed as the type the field already has.
+
+Errors are `RigError`s with one line: `FILE:LINE: message` where the line is known.
+
+Each device draws its random numbers (sensor calibration error) from its own generator seeded by
+(rig seed, device name), so adding a device does not change what the others draw.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import tomllib
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from bus.clock import Simulator
+from bus.i2c import DuplicateAddress, I2CBus
+from firmware_sim.arduino.uno import Sketch, Uno
+from firmware_sim.pic_regulator import PROFILES, PicRegulator
+from firmware_sim.pneumatic_link import PneumaticLink
+from plants.mckibben import McKibben, McKibbenParams
+from plants.pneumatics import ChannelParams, PneumaticPlant, TubeParams
+
+RIG_DIR = Path(__file__).with_name("rigs")
+SKETCH_PACKAGE = "firmware_sim.sketches"
+
+
+class RigError(ValueError):
+    """A rig that cannot be built; the message is one line, with FILE:LINE where known."""
+
+
+# --- schema: field -> (type, default); None default = required ------------------------------
+TOP = {"name": (str, None), "description": (str, ""), "seed": (int, 0)}
+TABLES = {
+    "bus": {"clock_hz": (float, 100_000.0)},
+    "uno": {"sketch": (str, "standard_firmata")},
+}
+DEVICES = {
+    "regulator": {"name": (str, None), "address": (int, None), "profile": (str, "asm-2018"),
+                  "actuator": (str, None), "supply_kpa": (float, 190.0),
+                  "tube_length_m": (float, 0.30), "tube_bore_m": (float, 0.0032),
+                  "sensor": (str, "030PD")},
+    "actuator": {"name": (str, None), "rest_length_m": (float, 0.09), "diameter_m": (float, 0.01),
+                 "load_n": (float, 0.0)},
+}
+
+
+def builtin_rigs() -> list[str]:
+    return sorted(p.stem for p in RIG_DIR.glob("*.toml"))
+
+
+def resolve(spec: str) -> Path:
+    """A built-in rig name or a path to a TOML file."""
+    builtin = RIG_DIR / f"{spec}.toml"
+    if builtin.is_file():
+        return builtin
+    path = Path(spec)
+    if path.suffix == ".toml" or "/" in spec:
+        if not path.is_file():
+            raise RigError(f"{spec}: no such rig file")
+        return path
+    raise RigError(f"unknown rig {spec!r}; built-in rigs: {', '.join(builtin_rigs())}")
+
+
+class _Locator:
+    """Finds the line of a table or key in the TOML text, for error messages."""
+
+    def __init__(self, path: Path, text: str):
+        self.path = path
+        self.lines = text.splitlines()
+
+    def line(self, table: str | None = None, index: int | None = None, key: str | None = None) -> int | None:
+        current, seen = None, {}
+        for n, raw in enumerate(self.lines, 1):
+            s = raw.strip()
+            if s.startswith("[[") and s.endswith("]]"):
+                current = s[2:-2].strip()
+                seen[current] = seen.get(current, -1) + 1
+                if table == current and index == seen[current] and key is None:
+                    return n
+            elif s.startswith("[") and s.endswith("]"):
+                current = s[1:-1].strip()
+                if table == current and key is None:
+                    return n
+            elif key is not None and "=" in s and s.split("=", 1)[0].strip() == key:
+                in_table = current == table and (index is None or seen.get(current) == index)
+                if in_table or (table is None and current is None):
+                    return n
+        return None
+
+    def error(self, message: str, table=None, index=None, key=None) -> RigError:
+        n = self.line(table, index, key)
+        where = f"{self.path}:{n}" if n else f"{self.path}"
+        return RigError(f"{where}: {message}")
+
+
+def _coerce(value: Any, kind: type, what: str) -> Any:
+    if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if kind is int and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if kind is str and isinstance(value, str):
+        return value
+    raise TypeError(f"{what} must be {kind.__name__}, got {value!r}")
+
+
+def _parse_override(text: str, kind: type, what: str) -> Any:
+    try:
+        if kind is int:
+            return int(text, 0)
+        if kind is float:
+            return float(text)
+    except ValueError:
+        raise RigError(f"--set {what}: {text!r} is not a {kind.__name__}") from None
+    return text
+
+
+def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | None = None) -> tuple[Path, dict]:
+    """Read, validate and override a rig file; returns its path and the normalised config."""
+    path = resolve(spec)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise RigError(f"{path}: cannot read ({e.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        msg = str(e)
+        line = getattr(e, "lineno", None)
+        if line is None and "line " in msg:
+            try:
+                line = int(msg.rsplit("line ", 1)[1].split(",")[0].split(")")[0])
+            except ValueError:
+                line = None
+        raise RigError(f"{path}:{line}: {msg.split(' (at')[0]}" if line else f"{path}: {msg}") from None
+    loc = _Locator(path, text)
+    cfg: dict[str, Any] = {}
+    for key in raw:
+        if key not in TOP and key not in TABLES and key not in DEVICES:
+            raise loc.error(f"unknown key {key!r}", key=key) if not isinstance(raw[key], (dict, list)) \
+                else loc.error(f"unknown table [{key}]", table=key)
+    for key, (kind, default) in TOP.items():
+        cfg[key] = _field(raw, key, kind, default, loc, None, None)
+    for table, fields in TABLES.items():
+        sub = raw.get(table, {})
+        if not isinstance(sub, dict):
+            raise loc.error(f"[{table}] must be a table", key=table)
+        for key in sub:
+            if key not in fields:
+                raise loc.error(f"unknown key {key!r} in [{table}]", table, None, key)
+        cfg[table] = {k: _field(sub, k, kind, d, loc, table, None) for k, (kind, d) in fields.items()}
+    names: dict[str, str] = {}
+    for kind_name, fields in DEVICES.items():
+        items = raw.get(kind_name, [])
+        if not isinstance(items, list):
+            raise loc.error(f"[[{kind_name}]] must be an array of tables", key=kind_name)
+        out = []
+        for i, item in enumerate(items):
+            for key in item:
+                if key not in fields:
+                    raise loc.error(f"unknown key {key!r} in [[{kind_name}]]", kind_name, i, key)
+            dev = {k: _field(item, k, kind, d, loc, kind_name, i) for k, (kind, d) in fields.items()}
+            if dev["name"] in names:
+                raise loc.error(f"device name {dev['name']!r} used twice", kind_name, i, "name")
+            names[dev["name"]] = kind_name
+            dev["_line"] = loc.line(kind_name, i)
+            out.append(dev)
+        cfg[kind_name] = out
+    _apply_overrides(cfg, overrides or {})
+    if seed is not None:
+        cfg["seed"] = int(seed)
+    _check(cfg, loc)
+    return path, cfg
+
+
+def _field(table: dict, key: str, kind: type, default: Any, loc: _Locator, tname, index) -> Any:
+    if key not in table:
+        if default is None:
+            where = f"[[{tname}]]" if index is not None else (f"[{tname}]" if tname else "the rig")
+            raise loc.error(f"{where} is missing required key {key!r}", tname, index)
+        return default
+    try:
+        return _coerce(table[key], kind, key)
+    except TypeError as e:
+        raise loc.error(str(e), tname, index, key) from None
+
+
+def _apply_overrides(cfg: dict, overrides: dict[str, str]) -> None:
+    for key, text in overrides.items():
+        if key == "seed" or key in TOP:
+            cfg[key] = _parse_override(text, TOP[key][0], key)
+            continue
+        head, _, fname = key.partition(".")
+        if not fname:
+            raise RigError(f"--set {key}: name a parameter as TABLE.FIELD, KIND.FIELD or DEVICE.FIELD")
+        if head in TABLES:
+            if fname not in TABLES[head]:
+                raise RigError(f"--set {key}: [{head}] has no field {fname!r}")
+            cfg[head][fname] = _parse_override(text, TABLES[head][fname][0], key)
+            continue
+        targets = cfg[head] if head in DEVICES else [d for k in DEVICES for d in cfg[k] if d["name"] == head]
+        if not targets:
+            raise RigError(f"--set {key}: no table, device kind or device named {head!r} in this rig")
+        for dev in targets:
+            kind_name = head if head in DEVICES else next(k for k in DEVICES if dev in cfg[k])
+            if fname not in DEVICES[kind_name] or fname == "name":
+                raise RigError(f"--set {key}: a {kind_name} has no settable field {fname!r}")
+            dev[fname] = _parse_override(text, DEVICES[kind_name][fname][0], key)
+
+
+def _check(cfg: dict, loc: _Locator) -> None:
+    actuators = {a["name"] for a in cfg["actuator"]}
+    for i, r in enumerate(cfg["regulator"]):
+        if r["profile"] not in PROFILES:
+            raise loc.error(f"unknown regulator profile {r['profile']!r} (known: {', '.join(PROFILES)})",
+                            "regulator", i, "profile")
+        if not 0 <= r["address"] <= 0x7F:
+            raise loc.error(f"I2C address {r['address']} is not 7-bit (0..127)", "regulator", i, "address")
+        if r["actuator"] not in actuators:
+            raise loc.error(f"regulator {r['name']!r} feeds unknown actuator {r['actuator']!r}",
+                            "regulator", i, "actuator")
+        for k in ("supply_kpa", "tube_length_m", "tube_bore_m"):
+            if not r[k] > 0:
+                raise loc.error(f"{k} must be positive, got {r[k]}", "regulator", i, k)
+    if not cfg["bus"]["clock_hz"] > 0:
+        raise loc.error("clock_hz must be positive", "bus", None, "clock_hz")
+
+
+def device_rng(seed: int, name: str) -> np.random.Generator:
+    return np.random.default_rng([seed & 0xFFFFFFFF, zlib.crc32(name.encode())])
+
+
+def load_sketch(spec: str) -> type[Sketch]:
+    """A built-in sketch name, a dotted module path, or a .py file; the module's `SKETCH`."""
+    try:
+        if spec.endswith(".py"):
+            mod_spec = importlib.util.spec_from_file_location(Path(spec).stem, spec)
+            if mod_spec is None or not Path(spec).is_file():
+                raise RigError(f"sketch file {spec!r} not found")
+            module = importlib.util.module_from_spec(mod_spec)
+            mod_spec.loader.exec_module(module)
+        else:
+            name = spec if "." in spec else f"{SKETCH_PACKAGE}.{spec}"
+            module = importlib.import_module(name)
+    except ImportError as e:
+        raise RigError(f"cannot load sketch {spec!r}: {e}") from None
+    sketch = getattr(module, "SKETCH", None)
+    if not (isinstance(sketch, type) and issubclass(sketch, Sketch)):
+        raise RigError(f"sketch {spec!r} defines no SKETCH (a firmware_sim.arduino.Sketch subclass)")
+    return sketch
+
+
+@dataclass
+class Rig:
+    name: str
+    path: Path
+    config: dict
+    sim: Simulator
+    bus: I2CBus
+    uno: Uno
+    regulators: dict[str, PicRegulator]
+    actuators: dict[str, McKibben]
+    plant: PneumaticPlant | None
+    link: PneumaticLink | None
+    started: bool = field(default=False)
+
+    @property
+    def usb(self):
+        return self.uno.usb
+
+    @property
+    def seed(self) -> int:
+        return self.config["seed"]
+
+    def start(self) -> None:
+        """Power on: every board boots at the current virtual time."""
+        if self.started:
+            return
+        self.started = True
+        for r in self.regulators.values():
+            r.power_on(self.sim.now)
+        self.uno.power_on()
+        if self.link is not None:
+            self.link.start()
+
+    def describe(self) -> dict:
+        cfg = self.config
+        return {
+            "rig": self.name,
+            "description": cfg["description"],
+            "file": str(self.path),
+            "seed": cfg["seed"],
+            "bus": {"name": self.bus.name, "clock_hz": cfg["bus"]["clock_hz"]},
+            "devices": [
+                {"name": self.uno.name, "kind": "arduino-uno", "sketch": cfg["uno"]["sketch"],
+                 "serial": "usb"},
+                *({"name": r["name"], "kind": "pic-regulator", "address": r["address"],
+                   "address_hex": f"0x{r['address']:02X}", "profile": r["profile"],
+                   "sensor": f"ASDXRRX{r['sensor']}AA5",
+                   "plant": {"actuator": r["actuator"], "supply_kpa": r["supply_kpa"],
+                             "tube_length_m": r["tube_length_m"], "tube_bore_m": r["tube_bore_m"]}}
+                  for r in cfg["regulator"]),
+                *({"name": a["name"], "kind": "mckibben-actuator", "rest_length_m": a["rest_length_m"],
+                   "diameter_m": a["diameter_m"], "load_n": a["load_n"]} for a in cfg["actuator"]),
+            ],
+        }
+
+
+def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | None = None,
+              sim: Simulator | None = None, trace: Callable[[dict], None] | None = None) -> Rig:
+    """Build a rig on `sim` (a new fast-mode Simulator if none). The rig is not started."""
+    path, cfg = load_config(spec, overrides, seed)
+    sim = Simulator() if sim is None else sim
+    bus = I2CBus(lambda: sim.now, clock_hz=cfg["bus"]["clock_hz"], trace=trace)
+    uno = Uno(sim, bus, load_sketch(cfg["uno"]["sketch"]))
+    regulators: dict[str, PicRegulator] = {}
+    for r in cfg["regulator"]:
+        board = PicRegulator(r["name"], r["profile"], r["address"], rng=device_rng(cfg["seed"], r["name"]),
+                             sensor_part=r["sensor"])
+        try:
+            bus.attach(board)
+        except DuplicateAddress as e:
+            raise RigError(f"{path}:{r['_line']}: {e}") from None
+        regulators[r["name"]] = board
+    actuators = {a["name"]: McKibben(McKibbenParams(rest_length_m=a["rest_length_m"],
+                                                     diameter_m=a["diameter_m"]), load_n=a["load_n"])
+                 for a in cfg["actuator"]}
+    plant = link = None
+    if regulators:
+        order = list(actuators)
+        channels = [ChannelParams(supply_gauge_pa=r["supply_kpa"] * 1e3,
+                                  tube=TubeParams(length_m=r["tube_length_m"], bore_m=r["tube_bore_m"]))
+                    for r in cfg["regulator"]]
+        plant = PneumaticPlant(channels, [actuators[n] for n in order],
+                               [order.index(r["actuator"]) for r in cfg["regulator"]])
+        link = PneumaticLink(sim, plant, list(regulators.values()))
+    return Rig(cfg["name"], path, cfg, sim, bus, uno, regulators, actuators, plant, link)
