@@ -1,0 +1,61 @@
+"""One bus-protocol suite, rerun for every I2C target the emulator has: whatever a master does on
+the bus, a target answers bytes in 0..255, never raises, and keeps working afterwards."""
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from bus.i2c import I2CBus
+from firmware_sim.pic_regulator import PicRegulator
+
+
+def regulator_asm():
+    b = PicRegulator("reg", "asm-2018", 38)
+    b.power_on(0)
+    return b
+
+
+def regulator_c():
+    b = PicRegulator("reg", "c-2019", 38)
+    b.power_on(0)
+    return b
+
+
+TARGETS = {"pic-regulator/asm-2018": regulator_asm, "pic-regulator/c-2019": regulator_c}
+
+ops = st.lists(st.one_of(
+    st.just(("start",)), st.just(("stop",)),
+    st.tuples(st.just("addr"), st.integers(0, 127), st.booleans()),
+    st.tuples(st.just("write"), st.integers(0, 255)),
+    st.tuples(st.just("read"), st.booleans()),
+), max_size=60)
+
+
+@pytest.mark.parametrize("factory", TARGETS.values(), ids=TARGETS.keys())
+@settings(max_examples=150, deadline=None)
+@given(seq=ops)
+def test_any_master_behaviour_is_survived(factory, seq):
+    target = factory()
+    bus = I2CBus(lambda: 0)
+    bus.attach(target)
+    open_ = False
+    for op in seq:
+        if op[0] == "start":
+            assert bus.start() > 0
+            open_ = True
+        elif op[0] == "stop":
+            assert bus.stop() > 0
+            open_ = False
+        elif op[0] == "addr":
+            ack, cost = bus.address(op[1], op[2])
+            assert ack == (open_ and op[1] == target.address) and cost > 0
+        elif op[0] == "write":
+            ack, _ = bus.write(op[1])
+            assert ack in (True, False)
+        else:
+            byte, _ = bus.read(op[1])
+            assert 0 <= byte <= 255
+    bus.stop()
+    # still a working target: the contract every board honours is ACK on its address
+    bus.start()
+    assert bus.address(target.address, False)[0]
+    bus.stop()
