@@ -65,17 +65,18 @@ class HardwareSerial:
     def available(self) -> int:
         self.uno.charge(1_000)
         self.uno.sync()
+        self.uno.note_input()
         if self._rx:
             self.uno.output()  # the sketch will act on what it sees
         return len(self._rx)
 
     def availableForWrite(self) -> int:
-        self.uno.sync()
         return max(0, RING_CAPACITY - self._tx_ring_fill(self.uno.t))
 
     def read(self) -> int:
         self.uno.charge(2_000)
         self.uno.sync()
+        self.uno.note_input()
         if not self._rx:
             return -1
         self.uno.output()
@@ -84,6 +85,7 @@ class HardwareSerial:
     def peek(self) -> int:
         self.uno.charge(1_000)
         self.uno.sync()
+        self.uno.note_input()
         return self._rx[0] if self._rx else -1
 
     def write(self, data: int | bytes | bytearray | str) -> int:
@@ -101,14 +103,12 @@ class HardwareSerial:
             if in_flight >= TX_IN_FLIGHT:
                 # wait for the oldest byte's stop bit
                 self.uno.t = line.idle_at() - (TX_IN_FLIGHT - 1) * line.byte_ns
-            self.uno.sync()
             line.send((b,), at_ns=self.uno.t)
         return len(data)
 
     def flush(self) -> None:
         """Wait until every queued byte has left the pin (Arduino 1.0 semantics)."""
         self.uno.t = max(self.uno.t, self.uno.tx_line.idle_at())
-        self.uno.sync()
 
     def print(self, value: object, base: int = DEC) -> int:
         return self.write(_format(value, base))

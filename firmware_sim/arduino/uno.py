@@ -4,21 +4,30 @@ Follows the AVR Arduino core as restated in `specs/devices.md` ("Arduino Uno cor
 
 How a sketch runs in virtual time
 ---------------------------------
-The CPU keeps its own time line `t` (ns). Sketch code between API calls costs nothing; every API
-call charges what the AVR core spends on it (`COST_NS`), and calls that block on hardware
-(`delay`, a full serial TX ring, a TWI transaction) advance `t` by the time the hardware takes.
-Whenever the sketch is about to observe or affect the rest of the world at a time later than the
-scheduler's `now`, the Uno first runs the scheduler up to `t` (`sync()`), so the regulators, plant
-and serial lines are exactly where they would be at that instant.
+The CPU keeps its own time line `t` (ns), which runs ahead of the scheduler's `now` while a pass of
+`loop()` (or `setup()`) executes. Sketch code between API calls costs nothing; every API call
+charges what the AVR core spends on it (`COST_NS`), and calls that block on hardware (`delay`, a
+full serial TX ring, a TWI transaction) advance `t` by the time the hardware takes.
+
+- Outputs are scheduled at the CPU time they happen: serial bytes enter the TX line at `t`, pin
+  changes are events at `t`. A reset cancels outputs not yet due.
+- Inputs and the bus need the world as it is at `t`: before reading a pin or the serial ring, and
+  before a TWI transaction, the Uno runs the scheduler up to `t` (`sync()`), so regulators, plant
+  and serial lines are exactly where they would be at that instant.
+- `delay()` only advances `t`. A sketch that sits in `delay()` therefore does not hold up the rest
+  of the world: the host keeps talking to the board, and bytes it sends meanwhile pile up in the RX
+  ring (and overflow) exactly as on the chip. A pass that blocks for long *and then* reads an input
+  or the bus makes the world catch up inside that pass; StandardFirmata's passes only do that for
+  microseconds.
 
 `loop()` is called back to back, each pass costing `LOOP_OVERHEAD_NS` (the core's `main()` loop
 and `serialEventRun()`). A pass that produced no output and read only inputs that change at known
 instants (serial RX, digital and analog pins set by the rig's wiring, `millis()`/`micros()`) is
-followed by identical passes until one of those inputs changes, so the Uno sleeps until then: the
-next `millis()` or `micros()` step it read, or a wake-up from an input change. This is exact for
-sketches whose behaviour depends on inputs and time, which is what Arduino sketches are written to
-do; a sketch that counts loop passes as a clock must set `spin_exact = True` and pays a Python call
-per pass.
+followed by identical passes until one of those inputs changes, so the Uno sleeps until the first
+pass that would see the change: the next `millis()` or `micros()` step it read, or a wake-up from
+an input change. This is exact for sketches whose behaviour depends on inputs and time, which is
+what Arduino sketches are written to do; a sketch that counts loop passes as a clock must set
+`spin_exact = True` and pays a Python call per pass.
 
 Reset and bootloader
 --------------------
@@ -182,8 +191,12 @@ class Uno:
         self._cpu_event: Event | None = None
         self._sleeping = False
         self._reset_pending = False
+        self._outputs: list[Event] = []
         self._pass_output = False
-        self._pass_wake: int | None = None
+        self._pass_start = 0
+        self._pass_len = LOOP_OVERHEAD_NS
+        self._wake_delay: int | None = None
+        self._read_offset: int | None = None
         self.booting = False
 
     # --- reset and boot ---------------------------------------------------------------------
@@ -204,6 +217,9 @@ class Uno:
         self._reset_pending = self.sketch is not None and self._running
         self.sketch = None
         self.t = self.sim.now
+        for ev in self._outputs:
+            ev.cancel()
+        self._outputs.clear()
         self.tx_line.flush()
         self.serial.reset()
         self.wire.reset()
@@ -221,15 +237,21 @@ class Uno:
         self.t = self.sim.now
         self._sketch_start = self.sim.now
         self.sketch = self.sketch_class(self)
+        self._begin_pass()
         self._run(self.sketch.setup)
 
     def _loop_pass(self) -> None:
         self._cpu_event = None
         self._sleeping = False
         self.t = max(self.t, self.sim.now)
-        self._pass_output = False
-        self._pass_wake = None
+        self._begin_pass()
         self._run(self.sketch.loop, overhead=LOOP_OVERHEAD_NS)
+
+    def _begin_pass(self) -> None:
+        self._pass_start = self.t
+        self._pass_output = False
+        self._wake_delay = None
+        self._read_offset = None
 
     def _run(self, body: Callable[[], None], overhead: int = 0) -> None:
         self._running = True
@@ -242,24 +264,32 @@ class Uno:
         self.t += overhead
         idle = not self._pass_output and not self.sketch.spin_exact
         if idle:
+            # identical passes of this length would follow; wake at the first one that sees a
+            # change in what this one read
             self._sleeping = True
-            if self._pass_wake is None:
+            self._pass_len = max(self.t - self._pass_start, 1)
+            if self._wake_delay is None:
                 return                # nothing this pass read can change on its own: wait for wake()
-            when = max(self._pass_wake, self.t)
+            when = self._pass_start + -(-self._wake_delay // self._pass_len) * self._pass_len
         else:
             when = self.t
         self._cpu_event = self.sim.call_at(when, self._loop_pass, priority=CPU_PRIORITY)
 
     def wake(self) -> None:
-        """An input changed (serial byte, pin level): an idle CPU looks again now."""
-        if self._sleeping and self.sketch is not None:
-            if self._cpu_event is not None:
-                if self._cpu_event.time <= self.sim.now:
-                    return
-                self._cpu_event.cancel()
-            self._sleeping = False
-            self._cpu_event = self.sim.call_at(max(self.sim.now, self.t), self._loop_pass,
-                                               priority=CPU_PRIORITY)
+        """An input changed (serial byte, pin level): a sleeping CPU resumes at the first pass
+        that would have read it."""
+        if not self._sleeping or self.sketch is None:
+            return
+        offset = self._read_offset or 0
+        k = max(1, -(-(self.sim.now - self._pass_start - offset) // self._pass_len))
+        # the pass that would first have read it may have begun before the input arrived; it
+        # starts now at the latest (off by less than the read's offset into the pass)
+        when = max(self._pass_start + k * self._pass_len, self.sim.now)
+        if self._cpu_event is not None:
+            if self._cpu_event.time <= when:
+                return
+            self._cpu_event.cancel()
+        self._cpu_event = self.sim.call_at(when, self._loop_pass, priority=CPU_PRIORITY)
 
     # --- time -------------------------------------------------------------------------------
     def charge(self, cost_ns: int) -> None:
@@ -276,9 +306,16 @@ class Uno:
         if self._reset_pending:
             raise BoardReset()
 
+    def note_input(self) -> None:
+        """The sketch read an event-driven input (serial RX, a pin) at the current CPU time."""
+        if self._read_offset is None:
+            self._read_offset = self.t - self._pass_start
+
     def _wake_at(self, when: int) -> None:
-        if self._pass_wake is None or when < self._pass_wake:
-            self._pass_wake = when
+        """A time input read now next changes at `when`."""
+        delay = when - self.t
+        if self._wake_delay is None or delay < self._wake_delay:
+            self._wake_delay = delay
 
     def elapsed_ns(self) -> int:
         return self.t - self._sketch_start
@@ -299,33 +336,37 @@ class Uno:
         self.output()
         if duration_ns > 0:
             self.t += duration_ns
-            self.sync()
+
+    def at_cpu_time(self, action: Callable[..., None], *args) -> None:
+        """Apply an output at the CPU's current time (now, or as an event when running ahead)."""
+        self.output()
+        if self.t <= self.sim.now:
+            action(*args)
+            return
+        self._outputs = [e for e in self._outputs if not e.cancelled and e.time > self.sim.now]
+        self._outputs.append(self.sim.call_at(self.t, action, *args))
 
     # --- pins -------------------------------------------------------------------------------
     def pin_mode(self, pin: int, mode: int) -> None:
         self.charge(COST_NS["pinMode"])
-        self.output()
-        self.sync()
-        self.pins.set_mode(pin, mode)
+        self.at_cpu_time(self.pins.set_mode, pin, mode)
 
     def digital_write(self, pin: int, value: int) -> None:
         self.charge(COST_NS["digitalWrite"])
-        self.output()
-        self.sync()
-        self.pins.write(pin, value)
+        self.at_cpu_time(self.pins.write, pin, value)
 
     def digital_read(self, pin: int) -> int:
         self.charge(COST_NS["digitalRead"])
         self.sync()
+        self.note_input()
         return self.pins.read(pin)
 
     def analog_read(self, pin: int) -> int:
         self.charge(COST_NS["analogRead"])
         self.sync()
+        self.note_input()
         return self.pins.analog_read(pin)
 
     def analog_write(self, pin: int, value: int) -> None:
         self.charge(COST_NS["analogWrite"])
-        self.output()
-        self.sync()
-        self.pins.analog_write(pin, value)
+        self.at_cpu_time(self.pins.analog_write, pin, value)
