@@ -75,12 +75,16 @@ class I2CTransaction:
     acks: list[bool] = field(default_factory=list)
     end: str = "stop"  # "stop" or "restart"
     duration_ns: int = 0
+    period_ns: int = 10_000
+    stretch_ns: int = 0
+
 
     def as_record(self) -> dict:
         return {"t_ns": self.t_ns, "kind": "i2c", "bus": self.bus, "addr": self.address,
                 "rw": "r" if self.read else "w", "addr_ack": self.address_ack,
                 "data": list(self.data), "acks": list(self.acks), "end": self.end,
-                "duration_ns": self.duration_ns}
+                "duration_ns": self.duration_ns, "period_ns": self.period_ns,
+                "stretch_ns": self.stretch_ns}
 
 
 class I2CBus:
@@ -151,10 +155,11 @@ class I2CBus:
             self._active = [target] if target is not None else []
         ack = bool(self._active)
         self._record = I2CTransaction(self._now(), self.name, addr, read, ack,
-                                      duration_ns=self.period_ns)
+                                      duration_ns=self.period_ns, period_ns=self.period_ns,
+                                      stretch_ns=self._stretch())
         for t in self._active:
             t.on_start(read)
-        cost = self.byte_ns(self._stretch())
+        cost = self.byte_ns(self._record.stretch_ns)
         self._record.duration_ns += cost
         return ack, cost
 
