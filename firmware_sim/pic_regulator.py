@@ -178,6 +178,7 @@ class PicRegulator(I2CTarget):
         self.index = 0
         self.state = p.initial_state
         self.next_sample_ns = now_ns
+        self.sample_ns = now_ns   # time of the iteration being run (valid inside `advance`)
         self._first_byte = False
         self._warned_past_end = False
         self._last_wdt_clear = now_ns
@@ -321,6 +322,7 @@ class PicRegulator(I2CTarget):
         dp = p1_pa - p0_pa
         code_end = self.reading(p1_pa)
         while t <= t_end_ns:
+            self.sample_ns = t
             p = p1_pa if span <= 0 else p0_pa + dp * (t - t0_ns) / span
             code = self.reading(p)
             before = (self.state, bytes(self.regs[16:23]))

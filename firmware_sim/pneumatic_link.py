@@ -25,6 +25,7 @@ from typing import Protocol, Sequence
 from bus.clock import MS, S, Event, Simulator
 from firmware_sim.pic_regulator import PicRegulator
 
+#: longest tick while a valve is open; with every valve shut the plant's own quiet step applies
 MAX_TICK_NS = 1 * MS
 #: a valve command makes the plant's flows jump; look closely for a while after one
 SETTLE_TICKS_AFTER_COMMAND = 3
@@ -118,11 +119,14 @@ class PneumaticLink:
             else:
                 need = max(b.next_sample_ns - now, self._time_to_threshold(i, b))
             best = need if best is None else min(best, need)
+        cap = MAX_TICK_NS
+        if not any(b.release_on or b.inflate_on for b in self.boards):
+            cap = max(cap, int(self.plant.max_quiet_step_s() * S))
         if best is None:
-            return None if not moving else MAX_TICK_NS
+            return None if not moving else cap
         if self._recent_command:
             best = min(best, self.fast_tick_ns)
-        return int(max(self.fast_tick_ns if moving else 1, min(MAX_TICK_NS, best)))
+        return int(max(self.fast_tick_ns if moving else 1, min(cap, best)))
 
     def _time_to_threshold(self, i: int, b: PicRegulator) -> float:
         down, up = b.thresholds()
@@ -132,7 +136,7 @@ class PneumaticLink:
             return 0.5 * max(up - x, 0.0) / rate
         if rate < 0 and down is not None:
             return 0.5 * max(x - (down + 1), 0.0) / -rate
-        return float(MAX_TICK_NS)
+        return float("inf")
 
 
 def _counts(b: PicRegulator, pressure_pa: float) -> float:

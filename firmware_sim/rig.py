@@ -36,7 +36,7 @@ from firmware_sim.arduino.uno import Sketch, Uno
 from firmware_sim.pic_regulator import PROFILES, PicRegulator
 from firmware_sim.pneumatic_link import PneumaticLink
 from plants.mckibben import McKibben, McKibbenParams
-from plants.pneumatics import ChannelParams, PneumaticPlant, TubeParams
+from plants.pneumatics import ChannelParams, PneumaticPlant
 
 RIG_DIR = Path(__file__).with_name("rigs")
 SKETCH_PACKAGE = "firmware_sim.sketches"
@@ -340,13 +340,13 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
             raise RigError(f"{path}:{r['_line']}: {e}") from None
         regulators[r["name"]] = board
     actuators = {a["name"]: McKibben(McKibbenParams(rest_length_m=a["rest_length_m"],
-                                                     diameter_m=a["diameter_m"]), load_n=a["load_n"])
+                                                     rest_diameter_m=a["diameter_m"]), load_n=a["load_n"])
                  for a in cfg["actuator"]}
     plant = link = None
     if regulators:
         order = list(actuators)
         channels = [ChannelParams(supply_gauge_pa=r["supply_kpa"] * 1e3,
-                                  tube=TubeParams(length_m=r["tube_length_m"], bore_m=r["tube_bore_m"]))
+                                  tube_length_m=r["tube_length_m"], tube_bore_m=r["tube_bore_m"])
                     for r in cfg["regulator"]]
         plant = PneumaticPlant(channels, [actuators[n] for n in order],
                                [order.index(r["actuator"]) for r in cfg["regulator"]])

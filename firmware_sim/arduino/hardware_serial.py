@@ -54,9 +54,9 @@ class HardwareSerial:
     def begin(self, baud: int) -> None:
         self.uno.output()
         self.baud = int(baud)
-        # both directions of the 16U2 bridge follow the sketch's rate
-        self.uno.rx_line.baud = self.baud
-        self.uno.tx_line.baud = self.baud
+        # both directions of the 16U2 bridge follow the sketch's rate (its firmware makes the
+        # same 57600 exception, so the two ends agree)
+        self.uno.rx_line.baud = self.uno.tx_line.baud = actual_baud(self.baud)
 
     def end(self) -> None:
         self.flush()
@@ -124,6 +124,17 @@ class HardwareSerial:
 
     def _tx_ring_fill(self, t: int) -> int:
         return max(0, self._in_flight(t) - 2)
+
+
+def actual_baud(baud: int, f_cpu: int = 16_000_000) -> float:
+    """The rate the USART really runs at for a requested baud, as the core's `begin()` sets
+    UBRR: double speed (U2X) unless the divider overflows, except at 57600 baud on a 16 MHz part,
+    where the core leaves U2X off for compatibility with the bootloader (58824 baud, +2.1 %)."""
+    ubrr_u2x = (f_cpu // 4 // baud - 1) // 2
+    if (baud == 57600 and f_cpu == 16_000_000) or ubrr_u2x > 4095:
+        ubrr = (f_cpu // 8 // baud - 1) // 2
+        return f_cpu / (16 * (ubrr + 1))
+    return f_cpu / (8 * (ubrr_u2x + 1))
 
 
 def _format(value: object, base: int) -> str:

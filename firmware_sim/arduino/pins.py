@@ -5,7 +5,9 @@ Digital pins 0-13, analog pins 14-19 (A0-A5, also usable as digital pins). PWM t
 
 Core semantics kept here: `digitalWrite` and `digitalRead` switch off a pin's PWM first (the core's
 `turnOffPWM`); `digitalWrite(HIGH)` on an INPUT pin turns its pull-up on; `analogWrite` sets OUTPUT,
-maps 0 and 255 to plain LOW and HIGH, and on a non-PWM pin writes LOW below 128 and HIGH from 128.
+maps exactly 0 and 255 to plain LOW and HIGH, writes other values to the 8-bit compare register
+on a PWM pin (so 256 is duty 0 and 300 is 44, as the core truncates), and on a non-PWM pin writes
+LOW below 128 and HIGH from 128.
 
 Inputs come from the rig's wiring as voltages (`set_input_voltage_v`). A pin reads HIGH at or
 above 0.6·Vcc (the ATmega328P's V_IH); the band between V_IL (0.3·Vcc) and V_IH is undefined on the
@@ -127,12 +129,12 @@ class PinBank:
         p = self._pins[i]
         p.mode = OUTPUT
         value = int(value)
-        if value <= 0:
+        if value == 0:
             p.duty, p.level = None, LOW
-        elif value >= 255:
+        elif value == 255:
             p.duty, p.level = None, HIGH
         elif i in PWM_FREQUENCY_HZ:
-            p.duty, p._freq = value, PWM_FREQUENCY_HZ[i]
+            p.duty, p._freq = value & 0xFF, PWM_FREQUENCY_HZ[i]
         else:
             p.duty, p.level = None, (HIGH if value >= 128 else LOW)
         self._notify(i)

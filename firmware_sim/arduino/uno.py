@@ -26,8 +26,9 @@ instants (serial RX, digital and analog pins set by the rig's wiring, `millis()`
 followed by identical passes until one of those inputs changes, so the Uno sleeps until the first
 pass that would see the change: the next `millis()` or `micros()` step it read, or a wake-up from
 an input change. This is exact for sketches whose behaviour depends on inputs and time, which is
-what Arduino sketches are written to do; a sketch that counts loop passes as a clock must set
-`spin_exact = True` and pays a Python call per pass.
+what Arduino sketches are written to do, provided a pass that changes the sketch's own variables
+without I/O says so (`Sketch.state_changed()`); a sketch that counts loop passes as a clock must
+set `spin_exact = True` and pays a Python call per pass.
 
 Reset and bootloader
 --------------------
@@ -139,6 +140,12 @@ class Sketch:
 
     def loop(self) -> None:
         pass
+
+    def state_changed(self) -> None:
+        """Tell the runtime that this pass changed the sketch's own state without any I/O (for
+        example `previousMillis += interval` catching up), so the next pass is not assumed to
+        be identical to it and skipped."""
+        self.board.output()
 
     # --- the Arduino API, delegated to the board ----------------------------------------------
     def millis(self) -> int:

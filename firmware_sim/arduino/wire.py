@@ -60,6 +60,9 @@ class TwoWire:
     def begin(self) -> None:
         self.uno.output()
         self.twbr = 72
+        # twi_init() turns on the internal pull-ups of SDA (18) and SCL (19)
+        self.uno.at_cpu_time(self.uno.pins.write, 18, 1)
+        self.uno.at_cpu_time(self.uno.pins.write, 19, 1)
 
     def end(self) -> None:
         self.uno.output()

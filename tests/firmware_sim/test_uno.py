@@ -64,7 +64,7 @@ def test_serial_echo_costs_baud_time_and_keeps_order():
     uno.usb.host_write(b"hello")
     sim.run(until=10 * MS)
     assert text(out) == b"hello"
-    byte = 10 * S // 57600
+    byte = 10 * S // 58823        # the core runs "57600" at 16e6 / (16 * 17) = 58823.5 baud
     # first echo byte: received after one byte time, sent out after another
     assert out[0][0] >= 1 * MS + 2 * byte
     assert all(b[0] - a[0] >= byte - 1 for a, b in zip(out, out[1:]))
@@ -99,7 +99,7 @@ def test_tx_blocks_when_ring_full():
     sim, _, uno, out = rig(Talker)
     uno.power_on()
     sim.run(until=1 * S)
-    byte = 10 * S // 9600
+    byte = 10 * S // 9615          # 16e6 / (8 * 208)
     # 200 bytes, 65 may be in flight: the writer waits for about 135 to leave
     assert 130 * byte < uno.sketch.elapsed < 140 * byte
     sim.run(until=3 * S)

@@ -1,0 +1,1 @@
+"""Sketches for the emulated Arduino: ordinary Python modules, each exporting `SKETCH`."""
