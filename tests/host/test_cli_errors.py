@@ -1,0 +1,127 @@
+"""Every mistake a user can make on the command line: one line on stderr, exit 2 for usage and
+value errors (nothing sent), 1 for port and device errors, never a traceback."""
+
+import os
+import pty
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from host.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+NO_PORT = "/dev/softloop-no-such-port"
+
+
+@pytest.fixture(autouse=True)
+def no_env_port(monkeypatch):
+    monkeypatch.delenv("SOFTLOOP_PORT", raising=False)
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line(err: str) -> str:
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("softloop: error: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv, code, text", [
+    ([], 2, "required: COMMAND"),
+    (["frobnicate"], 2, "invalid choice: 'frobnicate'"),
+    (["regulator"], 2, "regulator: the following arguments are required: ACTION"),
+    (["regulator", "read", "38"], 2, "no port given: use --port PORT or set SOFTLOOP_PORT"),
+    (["--port", NO_PORT, "regulator", "read"], 2, "required: ADDRESS"),
+    (["--port", NO_PORT, "regulator", "read", "abc"], 2, "not an I2C address: 'abc'"),
+    (["--port", NO_PORT, "regulator", "read", "200"], 2, "I2C address must be 1..127"),
+    (["--port", NO_PORT, "regulator", "read", "0x80"], 2, "I2C address must be 1..127"),
+    (["--port", NO_PORT, "regulator", "read", "38", "--unit", "bar"], 2, "unit must be one of kPa, psi, counts"),
+    # set points outside the sensor's range are refused before the port is even opened
+    (["--port", NO_PORT, "regulator", "set", "38", "300"], 2, "outside the ASDX 030PD sensor's range"),
+    (["--port", NO_PORT, "regulator", "set", "38", "31", "--unit", "psi"], 2, "-206.8 to 206.8 kPa"),
+    (["--port", NO_PORT, "regulator", "set", "38", "-250"], 2, "outside"),
+    (["--port", NO_PORT, "regulator", "set", "38", "nan"], 2, "not a finite number"),
+    (["--port", NO_PORT, "regulator", "band", "38", "30"], 2, "half band must be 0..25 counts"),
+    (["--port", NO_PORT, "regulator", "band", "38", "1.5"], 2, "whole number"),
+    (["--port", NO_PORT, "regulator", "mode", "38", "turbo"], 2, "invalid choice: 'turbo'"),
+    (["--port", NO_PORT, "regulator", "state", "38", "explode"], 2, "invalid choice: 'explode'"),
+    (["--port", NO_PORT, "regulator", "step-test", "38", "--setpoints", "34,abc"], 2, "not a number: 'abc'"),
+    (["--port", NO_PORT, "regulator", "step-test", "38", "--setpoints", "0"], 2, "above atmosphere"),
+    (["--port", NO_PORT, "regulator", "step-test", "38", "--setpoints", "34,300"], 2, "outside"),
+    (["--port", NO_PORT, "regulator", "step-test", "38", "--duration", "0"], 2, "must be positive"),
+    (["--port", NO_PORT, "regulator", "step-test", "38", "--trials", "0"], 2, "at least 1"),
+    (["--port", NO_PORT, "regulator", "step-test", "38", "--interval-ms", "2"], 2, "too short"),
+    (["--port", NO_PORT, "regulator", "disturbance", "38", "38"], 2, "two different addresses"),
+    (["--port", NO_PORT, "regulator", "disturbance", "38", "39", "--interval-ms", "5"], 2, "too short"),
+    (["--port", NO_PORT, "regulator", "disturbance", "38", "39", "--setpoint", "400"], 2, "outside"),
+    (["--port", NO_PORT, "regulator", "profile", "38", "--csv", "/no/such/dir/p.csv"], 2, "cannot write /no/such/dir/p.csv"),
+    (["--port", NO_PORT, "log", "38"], 2, "required: --duration"),
+    (["--port", NO_PORT, "log", "38", "38", "--duration", "1"], 2, "listed twice"),
+    (["--port", NO_PORT, "log", "38", "--duration", "1", "--json", "--csv", "-"], 2, "both want stdout"),
+    (["--port", NO_PORT, "log", *map(str, range(8, 17)), "--duration", "1", "--interval-ms", "100"], 2,
+     "at most 8"),
+    (["--timeout", "-1", "--port", NO_PORT, "info"], 2, "must be positive"),
+    # port errors: exit 1
+    (["--port", NO_PORT, "info"], 1, f"cannot open {NO_PORT}: no such port"),
+    (["--port", NO_PORT, "regulator", "read", "38"], 1, "no such port"),
+    (["--port", NO_PORT, "regulator", "set", "38", "34"], 1, "no such port"),
+    (["--port", "nosuch://thing", "scan"], 1, "unknown port scheme 'nosuch://'"),
+    (["--port", "socket://127.0.0.1:1", "info"], 1, "cannot open socket://127.0.0.1:1"),
+    # options after the command work too
+    (["info", "--port", NO_PORT], 1, "no such port"),
+])
+def test_errors(capsys, argv, code, text):
+    got, out, err = run(capsys, *argv)
+    line = one_line(err)
+    assert text in line
+    assert got == code
+    assert out == ""
+
+
+def test_help_exits_zero(capsys):
+    assert main(["--help"]) == 0
+    out, _ = capsys.readouterr()
+    assert "usage: softloop" in out
+    assert main(["regulator", "step-test", "--help"]) == 0
+    out, _ = capsys.readouterr()
+    assert "--setpoints" in out and "--interval-ms" in out
+
+
+def test_port_from_environment(capsys, monkeypatch):
+    monkeypatch.setenv("SOFTLOOP_PORT", NO_PORT)
+    code, _, err = run(capsys, "info")
+    assert code == 1 and f"cannot open {NO_PORT}" in one_line(err)
+
+
+def test_silent_port_is_a_firmata_timeout(capsys):
+    master, slave = pty.openpty()
+    try:
+        path = os.ttyname(slave)
+        code, out, err = run(capsys, "--port", path, "--timeout", "0.3", "info")
+        assert code == 1
+        assert one_line(err) == f"softloop: error: no Firmata answer on {path} within 0.3 s"
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_subprocess_one_line_no_traceback():
+    env = {k: v for k, v in os.environ.items() if k != "SOFTLOOP_PORT"}
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    p = subprocess.run([sys.executable, "-m", "host.cli", "--port", NO_PORT, "regulator", "read", "38"],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1
+    assert p.stderr == f"softloop: error: cannot open {NO_PORT}: no such port\n"
+    assert p.stdout == ""
+    p = subprocess.run([sys.executable, "-m", "host", "regulator", "set", "38", "999", "--port", NO_PORT],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "outside" in p.stderr
