@@ -144,7 +144,14 @@ class Simulator:
                     return True
                 t = self.peek()
                 if t is None or (until is not None and t > until):
-                    break
+                    if until is None:
+                        return False
+                    # nothing due before `until`: wait for it (real time), unless posted work
+                    # arrives first and may have scheduled something earlier: then look again
+                    if not self._wait_for(until):
+                        continue
+                    self.now = max(self.now, until)
+                    return False
                 if not self._wait_for(t):
                     continue
                 _, _, _, ev = heapq.heappop(self._heap)
@@ -152,11 +159,6 @@ class Simulator:
                     continue
                 self.now = ev.time
                 ev.callback(*ev.args)
-            if until is not None:
-                if not self._wait_for(until):
-                    return self.run(until, stop)
-                self.now = max(self.now, until)
-            return False
         finally:
             self._depth -= 1
 

@@ -73,3 +73,38 @@ class UartLine:
         if self._events and self._events[0].time <= self.sim.now:
             self._events.pop(0)
         self.sink(byte)
+
+
+def received_byte(byte: int, tx_baud: float, rx_baud: float) -> int | None:
+    """What a receiver clocked at `rx_baud` reads from one 8N1 frame sent at `tx_baud`.
+
+    The receiver synchronises on the start bit's falling edge and samples every bit in the middle
+    of its own bit cell (the AVR USART votes three samples there; one sample is the same at this
+    level). When the rates differ, the sampling points drift through the frame: beyond roughly 5 %
+    the last data bits are read from a neighbouring cell and the byte comes out garbled. Returns
+    the byte read, or None when the start bit is no longer low at its middle (the receiver takes it
+    for a glitch). A stop bit sampled low is a framing error, but the byte is still returned, as the
+    AVR core's RX interrupt stores it (it checks parity errors only).
+
+    The line is taken to be idle (high) after the frame; the extra frames a large mismatch would
+    make a receiver see in back-to-back traffic are not modelled: one frame in, at most one out.
+    """
+    byte &= 0xFF
+    if tx_baud == rx_baud:
+        return byte
+    if not (tx_baud > 0 and rx_baud > 0):
+        raise ValueError(f"baud rates must be positive, got {tx_baud} and {rx_baud}")
+    ratio = tx_baud / rx_baud          # transmitter bit cells per receiver bit cell
+    frame = (0,) + tuple((byte >> i) & 1 for i in range(8)) + (1,)
+
+    def level(t_rx_bits: float) -> int:
+        cell = int(t_rx_bits * ratio)
+        return frame[cell] if cell < len(frame) else 1
+
+    if level(0.5) != 0:
+        return None
+    value = 0
+    for bit in range(8):
+        if level(bit + 1.5):
+            value |= 1 << bit
+    return value

@@ -93,6 +93,11 @@ class UsbSerial:
         self._sinks: list[Callable[[bytes], None]] = []
         self.opened = False
 
+    @property
+    def line_baud(self) -> float | None:
+        """The rate the bridge's UART runs at (the sketch's `Serial.begin`), None before it."""
+        return None if self.uno.serial.baud is None else self.uno.tx_line.baud
+
     def attach(self, sink: Callable[[bytes], None]) -> None:
         """Register a receiver of bytes bound for the host (called in the simulation thread)."""
         self._sinks.append(sink)
@@ -140,6 +145,13 @@ class Sketch:
 
     def loop(self) -> None:
         pass
+
+    def wake_at_millis(self, value: int) -> None:
+        """Performance hint: nothing this pass read through `millis()` matters until `millis()`
+        reaches `value` (mod 2**32). An idle pass then sleeps until the first pass that sees
+        that value instead of waking at every millis step; behaviour is unchanged provided the
+        hint is true (a sketch's `if (millis() - last > interval)` gives `last + interval + 1`)."""
+        self.board.hint_millis(value)
 
     def state_changed(self) -> None:
         """Tell the runtime that this pass changed the sketch's own state without any I/O (for
@@ -204,6 +216,8 @@ class Uno:
         self._pass_len = LOOP_OVERHEAD_NS
         self._wake_delay: int | None = None
         self._read_offset: int | None = None
+        self._millis_read_t = 0
+        self._millis_hint: int | None = None
         self.booting = False
 
     # --- reset and boot ---------------------------------------------------------------------
@@ -259,6 +273,7 @@ class Uno:
         self._pass_output = False
         self._wake_delay = None
         self._read_offset = None
+        self._millis_hint = None
 
     def _run(self, body: Callable[[], None], overhead: int = 0) -> None:
         self._running = True
@@ -275,6 +290,8 @@ class Uno:
             # change in what this one read
             self._sleeping = True
             self._pass_len = max(self.t - self._pass_start, 1)
+            if self._millis_hint is not None:
+                self._wake_delay = self._millis_hint_delay()
             if self._wake_delay is None:
                 return                # nothing this pass read can change on its own: wait for wake()
             when = self._pass_start + -(-self._wake_delay // self._pass_len) * self._pass_len
@@ -327,8 +344,26 @@ class Uno:
     def elapsed_ns(self) -> int:
         return self.t - self._sketch_start
 
+    def hint_millis(self, value: int) -> None:
+        self._millis_hint = value & 0xFFFFFFFF
+
+    def _millis_hint_delay(self) -> int:
+        """From the pass's last millis() read to the overflow at which millis() reaches the hint."""
+        n_now = (self._millis_read_t - self._sketch_start) // TIMER0_OVERFLOW_NS
+        m_now = n_now + (3 * n_now) // 125
+        ahead = (self._millis_hint - m_now) & 0xFFFFFFFF
+        if ahead == 0 or ahead > 0x7FFFFFFF:
+            return 1                    # already reached (or behind): look again at once
+        n = n_now + (ahead * 125) // 128  # millis grows by 128/125 per overflow
+        while n + (3 * n) // 125 < m_now + ahead:
+            n += 1
+        while n > n_now and (n - 1) + (3 * (n - 1)) // 125 >= m_now + ahead:
+            n -= 1
+        return self._sketch_start + n * TIMER0_OVERFLOW_NS - self._millis_read_t
+
     def millis(self) -> int:
         self.charge(COST_NS["clock"])
+        self._millis_read_t = self.t
         n = self.elapsed_ns() // TIMER0_OVERFLOW_NS
         self._wake_at(self._sketch_start + (n + 1) * TIMER0_OVERFLOW_NS)
         return (n + (3 * n) // 125) & 0xFFFFFFFF

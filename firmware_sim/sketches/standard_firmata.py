@@ -960,6 +960,8 @@ class StandardFirmata(Sketch):
         while self.Firmata.available():
             self.Firmata.processInput()
         self.currentMillis = self.millis()
+        # nothing below changes before millis() passes previousMillis + samplingInterval
+        self.wake_at_millis(self.previousMillis + self.samplingInterval + 1)
         if (self.currentMillis - self.previousMillis) & 0xFFFFFFFF > self.samplingInterval:
             self.previousMillis = (self.previousMillis + self.samplingInterval) & 0xFFFFFFFF
             # the pass changed the sketch's state: the next pass is not identical to this one

@@ -230,10 +230,18 @@ def test_idle_loop_sleeps_until_millis_changes_equivalently():
     class ExactTicker(Ticker):
         spin_exact = True
 
+    class HintedTicker(Ticker):
+        def loop(self):
+            now = self.millis()
+            self.wake_at_millis(self.last + 7)
+            if now - self.last >= 7:
+                self.last = now
+                self.Serial.write(now & 0xFF)
+
     results = []
-    for cls in (Ticker, ExactTicker):
+    for cls in (Ticker, ExactTicker, HintedTicker):
         sim, _, uno, out = rig(cls)
         uno.power_on()
         sim.run(until=200 * MS)
         results.append(out)
-    assert results[0] == results[1] and len(results[0]) > 20
+    assert results[0] == results[1] == results[2] and len(results[0]) > 20

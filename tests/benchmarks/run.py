@@ -1,0 +1,111 @@
+"""softloop's speed figures. Prints them; asserts nothing about wall time.
+
+Run from the repository root:   python -m tests.benchmarks.run  [--quick]
+
+1. Real-time factor (virtual seconds per wall second) of `regulator-bench` running the Fig. D.6
+   protocol (5 s holds at 0 … 172 … 0 kPa, then the 45 s ramp) through the host's own
+   `profile_test` over `softloop://`, in fast mode, asm-2018 firmware.
+2. Scaling: N regulators (1, 8, 32, 127) on one bus, all in automatic mode holding 103 kPa on
+   their own actuators, while the host streams one of them at 10 ms for 30 s of virtual time.
+3. Raw virtual I2C throughput: complete pressure-read transactions (write [19], repeated START,
+   read 2) against a regulator board, per wall second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from bus.i2c import I2CBus
+from firmware_sim.pic_regulator import PicRegulator
+from host import protocols
+from host.firmata import Firmata
+from host.regulator import PressureStream, Regulator
+
+
+def profile_rtf(hold_s: float, ramp_s: float) -> tuple[float, float, float]:
+    with Firmata.open("softloop://regulator-bench", timeout_s=10) as board:
+        v0, w0 = board.port.virtual_time_s, time.perf_counter()
+        protocols.profile_test(board, 38, hold_s=hold_s, ramp_s=ramp_s)
+        v, w = board.port.virtual_time_s - v0, time.perf_counter() - w0
+    return v, w, v / w
+
+
+def addresses(n: int) -> list[int]:
+    """The 112 unreserved addresses first; 127 boards need the reserved ones too (seed D.4)."""
+    usable = list(range(0x08, 0x78))
+    return usable[:n] if n <= len(usable) else list(range(1, n + 1))
+
+
+def scaling_rig(n: int, directory: Path) -> Path:
+    lines = ['name = "scaling"', "seed = 1", "[bus]", "clock_hz = 100000", "[uno]",
+             'sketch = "standard_firmata"']
+    for i, a in enumerate(addresses(n)):
+        lines += ["[[regulator]]", f'name = "reg{i + 1}"', f"address = {a}", 'profile = "asm-2018"',
+                  f'actuator = "act{i + 1}"', "[[actuator]]", f'name = "act{i + 1}"']
+    path = directory / f"scaling-{n}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def scaling_rtf(n: int, directory: Path, stream_s: float) -> tuple[float, float]:
+    path = scaling_rig(n, directory)
+    with Firmata.open(f"softloop://{path}", timeout_s=10) as board:
+        regs = [Regulator(board, a) for a in addresses(n)]
+        for r in regs:
+            r.set_half_band(2)
+            r.set_setpoint(103.0, "kPa")
+            r.set_mode("auto")
+        board.sync()
+        stream = PressureStream(board, [addresses(n)[0]], interval_ms=10)
+        stream.start()
+        stream.run_for(5.0)           # let every regulator reach its set point
+        v0, w0 = board.port.virtual_time_s, time.perf_counter()
+        stream.run_for(stream_s)
+        v, w = board.port.virtual_time_s - v0, time.perf_counter() - w0
+        stream.stop()
+    return v / w, w / v
+
+
+def i2c_throughput(transactions: int) -> float:
+    bus = I2CBus(lambda: 0)
+    board = PicRegulator("reg", "asm-2018", 38)
+    board.power_on(0)
+    bus.attach(board)
+    t0 = time.perf_counter()
+    for _ in range(transactions):
+        bus.start()
+        bus.address(38, False)
+        bus.write(19)
+        bus.start()
+        bus.address(38, True)
+        bus.read(True)
+        bus.read(False)
+        bus.stop()
+    return transactions / (time.perf_counter() - t0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="shorter protocol and fewer sizes")
+    args = ap.parse_args(argv)
+    hold, ramp = (1.0, 9.0) if args.quick else (5.0, 45.0)
+    v, w, rtf = profile_rtf(hold, ramp)
+    print(f"Fig. D.6 on regulator-bench (asm-2018): {v:.1f} s virtual in {w:.2f} s wall -> "
+          f"real-time factor {rtf:.0f}")
+    sizes = (1, 8) if args.quick else (1, 8, 32, 127)
+    print("regulators holding | real-time factor | wall s per virtual s")
+    with tempfile.TemporaryDirectory() as d:
+        for n in sizes:
+            rtf_n, cost = scaling_rtf(n, Path(d), 5.0 if args.quick else 30.0)
+            print(f"{n:18d} | {rtf_n:16.0f} | {cost:.4f}")
+    rate = i2c_throughput(20_000 if args.quick else 100_000)
+    print(f"virtual I2C: {rate:,.0f} pressure-read transactions per wall second")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
