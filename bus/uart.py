@@ -11,6 +11,7 @@ host through USB flow control, so nothing is lost before the 328P).
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Callable
 
 from bus.clock import S, Simulator
@@ -23,15 +24,26 @@ def byte_time_ns(baud: float) -> int:
 
 
 class UartLine:
-    """One direction of a serial link: `send()` at `sim.now`, `sink(byte)` at each stop bit."""
+    """One direction of a serial link.
 
-    def __init__(self, sim: Simulator, baud: float, sink: Callable[[int], None], name: str = "uart"):
+    With a `sink`, each byte is handed to `sink(byte)` at its stop bit (one event per byte). With
+    `sink=None` the line is *collected*: the receiving chip looks at it at instants of its own
+    choosing and `take(t)` hands over every byte whose stop bit has ended by `t`. Byte times are
+    fixed when the bytes are sent, so a collected line needs no event per byte.
+    """
+
+    def __init__(self, sim: Simulator, baud: float, sink: Callable[[int], None] | None,
+                 name: str = "uart", on_send: Callable[[], None] | None = None):
         self.sim = sim
         self.name = name
         self.sink = sink
+        self.on_send = on_send
+        #: probe on the wire (a logic analyzer, a trace): `tap(stop_bit_ns, byte)` for every byte
+        #: when it is sent; a reset of the sender may still revoke bytes whose time has not come
+        self.tap: Callable[[int, int], None] | None = None
         self.baud = baud
         self._busy_until = 0
-        self._events: list = []
+        self._queue: deque[tuple[int, int, object]] = deque()   # (stop-bit time, byte, event)
 
     @property
     def baud(self) -> float:
@@ -49,8 +61,13 @@ class UartLine:
         t = max(self.sim.now if at_ns is None else at_ns, self._busy_until)
         for b in data:
             t += self.byte_ns
-            self._events.append(self.sim.call_at(t, self._deliver, b & 0xFF))
+            ev = None if self.sink is None else self.sim.call_at(t, self._deliver)
+            self._queue.append((t, b & 0xFF, ev))
+            if self.tap is not None:
+                self.tap(t, b & 0xFF)
         self._busy_until = t
+        if self.on_send is not None:
+            self.on_send()
         return t
 
     def idle_at(self) -> int:
@@ -58,20 +75,34 @@ class UartLine:
         return max(self._busy_until, self.sim.now)
 
     def pending(self) -> int:
-        """Bytes queued or on the wire, not yet delivered."""
-        self._events = [e for e in self._events if not e.cancelled and e.time > self.sim.now]
-        return len(self._events)
+        """Bytes queued or on the wire whose stop bit has not ended yet."""
+        now = self.sim.now
+        return sum(1 for t, _, _ in self._queue if t > now)
+
+    def stop_bit_ns(self, n: int) -> int | None:
+        """When the n-th byte still on the line (1 = oldest) has arrived, or None."""
+        return self._queue[n - 1][0] if len(self._queue) >= n else None
+
+    def take(self, until_ns: int) -> bytes:
+        """Collected line: the bytes whose stop bit ended by `until_ns`, oldest first."""
+        out = bytearray()
+        q = self._queue
+        while q and q[0][0] <= until_ns:
+            out.append(q.popleft()[1])
+        return bytes(out)
 
     def flush(self) -> None:
-        """Drop everything not yet delivered (a reset of the sending chip)."""
-        for e in self._events:
-            e.cancel()
-        self._events.clear()
-        self._busy_until = self.sim.now
+        """Drop every byte whose stop bit has not ended yet (a reset of the sending chip)."""
+        now = self.sim.now
+        keep = deque(item for item in self._queue if item[0] <= now)
+        for _, _, ev in self._queue:
+            if ev is not None and ev.time > now:
+                ev.cancel()
+        self._queue = keep
+        self._busy_until = now
 
-    def _deliver(self, byte: int) -> None:
-        if self._events and self._events[0].time <= self.sim.now:
-            self._events.pop(0)
+    def _deliver(self) -> None:
+        _, byte, _ = self._queue.popleft()
         self.sink(byte)
 
 

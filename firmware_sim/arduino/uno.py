@@ -85,12 +85,20 @@ class BoardReset(Exception):
     """Unwinds a sketch that was running when the board was reset."""
 
 
+#: the 16U2's usbserial firmware sends what the 328P transmitted to USB when its Timer0 (clk/256)
+#: overflows, every 4.096 ms, or at once when more than BUFFER_NEARLY_FULL bytes wait in its
+#: 128-byte ring (LUFA Arduino-usbserial); the host therefore receives the board's output in bursts
+USB_FLUSH_PERIOD_NS = 256 * 256 * 1_000_000_000 // F_CPU
+USB_BUFFER_NEARLY_FULL = 96
+
+
 class UsbSerial:
     """The 16U2 bridge as the host sees it: bytes in from USB, bytes out to USB, DTR."""
 
     def __init__(self, uno: "Uno"):
         self.uno = uno
         self._sinks: list[Callable[[bytes], None]] = []
+        self._flush_event: Event | None = None
         self.opened = False
 
     @property
@@ -111,18 +119,43 @@ class UsbSerial:
         self.uno.rx_line.send(data)
 
     def host_open(self, dtr: bool = True) -> None:
-        """The host opened the port; with DTR asserted (pyserial's default) the board resets."""
+        """The host opened the port; with DTR asserted (pyserial's default) the board resets.
+
+        What the 328P sent before the open and the bridge still holds is discarded, so a host
+        never reads output from before its own open (a documented choice: a real host may read
+        up to a ring's worth of such stale bytes, depending on its driver)."""
         self.opened = True
+        self.uno.tx_line.take(self.uno.sim.now)
         if dtr:
             self.uno.reset()
 
     def host_close(self) -> None:
         self.opened = False
 
-    def to_host(self, byte: int) -> None:
-        data = bytes((byte,))
-        for sink in list(self._sinks):
-            sink(data)
+    def schedule_flush(self) -> None:
+        """Called when the 328P queues bytes: plan the USB flush that will carry them."""
+        line = self.uno.tx_line
+        first = line.stop_bit_ns(1)
+        if first is None:
+            return
+        when = -(-first // USB_FLUSH_PERIOD_NS) * USB_FLUSH_PERIOD_NS
+        full = line.stop_bit_ns(USB_BUFFER_NEARLY_FULL + 1)
+        if full is not None:
+            when = min(when, full)
+        when = max(when, self.uno.sim.now)
+        if self._flush_event is not None:
+            if self._flush_event.time <= when:
+                return
+            self._flush_event.cancel()
+        self._flush_event = self.uno.sim.call_at(when, self._flush)
+
+    def _flush(self) -> None:
+        self._flush_event = None
+        data = self.uno.tx_line.take(self.uno.sim.now)
+        if data:
+            for sink in list(self._sinks):
+                sink(data)
+        self.schedule_flush()
 
 
 class Sketch:
@@ -203,7 +236,7 @@ class Uno:
         self.wire = TwoWire(self, i2c)
         # the 16U2 runs its UART at whatever the sketch's Serial.begin() chose
         self.rx_line = UartLine(sim, 9600, self.serial.on_rx_byte, name=f"{name}.rx")
-        self.tx_line = UartLine(sim, 9600, self.usb.to_host, name=f"{name}.tx")
+        self.tx_line = UartLine(sim, 9600, None, name=f"{name}.tx", on_send=self.usb.schedule_flush)
         self.sketch: Sketch | None = None
         self.resets = 0
         self._sketch_start = 0

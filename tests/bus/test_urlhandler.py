@@ -122,8 +122,9 @@ def test_the_bootloader_runs_before_the_start_up_output():
     try:
         assert port.virtual_time_s == 0.0
         assert port.read_until(b"\n") == BANNER
-        # DTR reset at t=0, 1 s of Optiboot, then setup(): the banner's 12 bytes at 57600 baud
-        assert 1.0 < port.virtual_time_s < 1.0 + 13 * byte_time_ns(57600) / S
+        # DTR reset at t=0, 1 s of Optiboot, then setup(): the banner's 12 bytes at 57600 baud,
+        # forwarded by the 16U2 at its next 4.096 ms flush
+        assert 1.0 + 12 * byte_time_ns(58824) / S < port.virtual_time_s < 1.0 + 12 * byte_time_ns(58824) / S + 4.1e-3
     finally:
         port.close()
 
@@ -185,7 +186,8 @@ def test_in_waiting_advances_one_byte_time_per_poll():
         polls = 0
         while port.in_waiting < 3:          # the usual polling loops make progress
             polls += 1
-        assert 3 <= polls < 20
+        # 3 bytes in, 3 echoed, then up to one 4.096 ms USB flush period of the 16U2: ~30 polls
+        assert 6 <= polls < 6 + 4.1e-3 / bt + 2
         assert port.read(3) == b"xyz"
         port.write(b"q")
         while not port.in_waiting:

@@ -99,12 +99,9 @@ class Bench:
         if target:
             self.bus.attach(self.regs)
         self.uno = Uno(self.sim, self.bus, StandardFirmata)
+        # a probe on the 328P's TX pin: each byte at its stop bit, before the 16U2 batches them
         self.rx: list[tuple[int, int]] = []
-        self.uno.usb.attach(self._sink)
-
-    def _sink(self, data: bytes) -> None:
-        for b in data:
-            self.rx.append((self.sim.now, b))
+        self.uno.tx_line.tap = lambda t, b: self.rx.append((t, b))
 
     @property
     def sketch(self) -> StandardFirmata:
@@ -129,16 +126,20 @@ class Bench:
         self.run_until(self.uno.rx_line.idle_at() + settle_ns)
         return self.take()
 
+    def _due(self) -> list[tuple[int, int]]:
+        """The probed bytes whose stop bit has ended by now (later ones stay for later)."""
+        n = sum(1 for t, _ in self.rx if t <= self.sim.now)
+        due, self.rx[:] = self.rx[:n], self.rx[n:]
+        return due
+
     def take(self) -> bytes:
-        data = bytes(b for _, b in self.rx)
-        self.rx.clear()
-        return data
+        return bytes(b for _, b in self._due())
 
     def take_timed(self) -> list[tuple[int, bytes]]:
         """Messages with the arrival time of their first byte."""
-        data = bytes(b for _, b in self.rx)
-        times = [t for t, _ in self.rx]
-        self.rx.clear()
+        due = self._due()
+        data = bytes(b for _, b in due)
+        times = [t for t, _ in due]
         out, i = [], 0
         for m in split_messages(data):
             out.append((times[i], m))

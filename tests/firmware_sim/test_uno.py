@@ -136,7 +136,7 @@ def test_reset_unwinds_a_sketch_blocked_in_delay():
     sim, _, uno, out = rig(Slow)
     uno.power_on()
     sim.call_at(2 * S, uno.reset)
-    sim.run(until=2 * S + BOOT_WINDOW_NS + 1 * MS)
+    sim.run(until=2 * S + BOOT_WINDOW_NS + 10 * MS)   # the 16U2 forwards within 4.1 ms
     assert text(out) == b"AA"       # restarted after the bootloader, "never" never sent
     assert uno.resets == 2
 
