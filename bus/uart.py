@@ -12,6 +12,7 @@ host through USB flow control, so nothing is lost before the 328P).
 from __future__ import annotations
 
 from collections import deque
+from functools import lru_cache
 from typing import Callable
 
 from bus.clock import S, Simulator
@@ -120,22 +121,24 @@ def received_byte(byte: int, tx_baud: float, rx_baud: float) -> int | None:
     The line is taken to be idle (high) after the frame; the extra frames a large mismatch would
     make a receiver see in back-to-back traffic are not modelled: one frame in, at most one out.
     """
-    byte &= 0xFF
     if tx_baud == rx_baud:
-        return byte
+        return byte & 0xFF
     if not (tx_baud > 0 and rx_baud > 0):
         raise ValueError(f"baud rates must be positive, got {tx_baud} and {rx_baud}")
-    ratio = tx_baud / rx_baud          # transmitter bit cells per receiver bit cell
-    frame = (0,) + tuple((byte >> i) & 1 for i in range(8)) + (1,)
+    return _reception_table(tx_baud / rx_baud)[byte & 0xFF]
 
-    def level(t_rx_bits: float) -> int:
-        cell = int(t_rx_bits * ratio)
-        return frame[cell] if cell < len(frame) else 1
 
-    if level(0.5) != 0:
-        return None
-    value = 0
-    for bit in range(8):
-        if level(bit + 1.5):
-            value |= 1 << bit
-    return value
+@lru_cache(maxsize=16)
+def _reception_table(ratio: float) -> tuple[int | None, ...]:
+    """`received_byte` for all 256 bytes at one rate ratio (tx bit cells per rx bit cell)."""
+    def receive(byte: int) -> int | None:
+        frame = (0,) + tuple((byte >> i) & 1 for i in range(8)) + (1,)
+
+        def level(t_rx_bits: float) -> int:
+            cell = int(t_rx_bits * ratio)
+            return frame[cell] if cell < len(frame) else 1
+
+        if level(0.5) != 0:
+            return None
+        return sum(1 << bit for bit in range(8) if level(bit + 1.5))
+    return tuple(receive(b) for b in range(256))

@@ -180,7 +180,7 @@ def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | 
             if dev["name"] in names:
                 raise loc.error(f"device name {dev['name']!r} used twice", kind_name, i, "name")
             names[dev["name"]] = kind_name
-            dev["_line"] = loc.line(kind_name, i)
+            dev["_line"] = loc.line(kind_name, i, "address") or loc.line(kind_name, i)
             out.append(dev)
         cfg[kind_name] = out
     _apply_overrides(cfg, overrides or {})
