@@ -53,9 +53,14 @@ like a star, so the linear solve eliminates each manifold (and the actuator leng
 chamber pressure: one division per node, stable for any stiffness (a manifold's time constant
 through a 3.2 mm tube is ~10 us), first-order accurate, and deterministic.
 
-Calibration (see ``INFLATE_VALVE`` and ``plants.mckibben.McKibbenParams``): with the firmware's
-bang-bang rule (17.8 kHz, band 2 counts) the defaults reproduce seed Table D.2 and Fig. D.7 within
-the paper's scatter. The seed's second flow figure (4.7 L/min through 90 cm of 1.6 mm tube) is not
+Calibration (see ``INFLATE_VALVE`` and ``plants.mckibben.McKibbenParams``): driven by the firmware's
+bang-bang rule (17.8 kHz, half band 2 counts, 10 ms host sampling) the defaults meet seed Table D.2
+as settling time < 0.4 s, overshoot within the paper's mean +- sd widened by 5 points and
+steady-state error within -3..+1 kPa at every set point, whether the set point is rounded to the
+nearest ADRESH count or floored, and for static sensor offsets of -6..+6 kPa (the ASDX's error
+band); in Fig. D.7 the manual inflate plateaus about 10 kPa above the 103 kPa set point, and while
+the other board vents the servo keeps the actuator at 102 kPa on average (a 98-105 kPa sawtooth
+between its thresholds). The seed's second flow figure (4.7 L/min through 90 cm of 1.6 mm tube) is not
 reproduced: smooth-tube friction of that line costs only ~20 kPa at that flow, so this model gives
 6.1 L/min; the seed's value suggests extra losses in that set-up (fittings, flow meter) that are
 not part of the regulator.
