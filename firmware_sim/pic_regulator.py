@@ -164,7 +164,7 @@ class PicRegulator(I2CTarget):
         self.stretch_ns = self.profile.stretch_ns
         self.sensor = AsdxSensor(sensor_part, rng=rng)
         self.on_valves = None  # callback(release_on, inflate_on), set by the wiring
-        self.on_bus = None     # callback("start" | "stop"), set by the wiring: catch up, re-plan
+        self.on_bus = None     # callback("sync" | "stored"), set by the wiring: catch up, re-plan
         self.resets = 0
         self._stall_until = -1
         self._boot(0)
@@ -179,7 +179,9 @@ class PicRegulator(I2CTarget):
         self.state = p.initial_state
         self.next_sample_ns = now_ns
         self.sample_ns = now_ns   # time of the iteration being run (valid inside `advance`)
+        self._fixed_point = None  # (reading, state, registers) at which an iteration is a no-op
         self._first_byte = False
+        self._stored = False
         self._warned_past_end = False
         self._last_wdt_clear = now_ns
         self._set_valves(self.state)
@@ -208,9 +210,11 @@ class PicRegulator(I2CTarget):
 
     # --- I2C target hooks ---------------------------------------------------------------------
     def on_start(self, read: bool) -> None:
-        if self.on_bus is not None:
-            self.on_bus("start")
+        # a read returns the latest sample: the wiring brings the loop up to this instant first
+        if read and self.on_bus is not None:
+            self.on_bus("sync")
         self._first_byte = not read
+        self._stored = False
         self._warned_past_end = False
         if read and self.profile.only_send_pressure and self.regs[REG["ONLY_SEND_PRESSURE"]] == 1:
             self.index = REG["PRESSURE_HIGH"]
@@ -221,6 +225,9 @@ class PicRegulator(I2CTarget):
             self.index = byte
             return True
         if self.index < ARRAY_SIZE:
+            if not self._stored and self.on_bus is not None:
+                self.on_bus("sync")     # the samples before this write still see the old values
+            self._stored = True
             self.regs[self.index] = byte
         self.index = (self.index + 1) & 0xFF
         return True
@@ -237,8 +244,9 @@ class PicRegulator(I2CTarget):
         return READ_PAST_END_FILLER
 
     def on_stop(self) -> None:
-        if self.on_bus is not None:
-            self.on_bus("stop")
+        if self._stored and self.on_bus is not None:
+            self.on_bus("stored")       # the loop acts on new values from its next sample
+        self._stored = False
 
     # --- faults -------------------------------------------------------------------------------
     def inject_stall(self, now_ns: int, duration_ns: int) -> None:
@@ -321,6 +329,13 @@ class PicRegulator(I2CTarget):
         span = t_end_ns - t0_ns
         dp = p1_pa - p0_pa
         code_end = self.reading(p1_pa)
+        if dp == 0.0 and self._fixed_point == (code_end, self.state, bytes(self.regs[16:23])):
+            # the last interval ended on a reading at which an iteration changes nothing, and
+            # neither the reading nor the registers have moved since: skip straight to the end
+            self.next_sample_ns = t + ((t_end_ns - t) // period + 1) * period
+            self._last_wdt_clear = self.next_sample_ns - period
+            return
+        self._fixed_point = None
         while t <= t_end_ns:
             self.sample_ns = t
             p = p1_pa if span <= 0 else p0_pa + dp * (t - t0_ns) / span
@@ -330,9 +345,11 @@ class PicRegulator(I2CTarget):
             t += period
             # the rest of the interval cannot change anything once the reading has stopped moving
             # and another iteration at that reading leaves the state where it is
-            if code == code_end and t <= t_end_ns and (self.state, bytes(self.regs[16:23])) == before:
-                n = (t_end_ns - t) // period
-                t += (n + 1) * period
+            after = (self.state, bytes(self.regs[16:23]))
+            if code == code_end and after == before:
+                self._fixed_point = (code, *after)
+                if t <= t_end_ns:
+                    t += ((t_end_ns - t) // period + 1) * period
                 break
         self.next_sample_ns = t
         self._last_wdt_clear = t - period

@@ -12,8 +12,9 @@ plant (`plants/pneumatics.py`). The plant and the boards advance together in tic
   sample where its quantised reading crosses, as the firmware does, without a Python call per
   sample elsewhere. Within a tick each board samples the pressure interpolated linearly between the
   tick's ends.
-- A bus transaction with a board first brings plant and boards up to that instant (so a pressure
-  read returns the firmware's latest sample), and a register write re-plans the next tick.
+- A read from a board, or a write that stores into its register array, first brings plant and
+  boards up to that instant (so a pressure read returns the firmware's latest sample, and samples
+  before a write still see the old values); a completed write re-plans the next tick.
 
 `tests/firmware_sim/test_pneumatic_link.py` compares this with a sample-by-sample loop.
 """
@@ -25,8 +26,8 @@ from typing import Protocol, Sequence
 from bus.clock import MS, S, Event, Simulator
 from firmware_sim.pic_regulator import PicRegulator
 
-#: longest tick while a valve is open; with every valve shut the plant's own quiet step applies
-MAX_TICK_NS = 1 * MS
+#: longest tick while air flows through a valve; otherwise the plant's own quiet step applies
+MAX_TICK_NS = 2 * MS
 #: a valve command makes the plant's flows jump; look closely for a while after one
 SETTLE_TICKS_AFTER_COMMAND = 3
 
@@ -36,6 +37,8 @@ class Plant(Protocol):
     def step(self, dt_s: float) -> None: ...
     def port_pressure_pa(self, channel: int) -> float: ...
     def active(self) -> bool: ...
+    def flowing(self) -> bool: ...
+    def max_quiet_step_s(self) -> float: ...
 
 
 class PneumaticLink:
@@ -48,6 +51,7 @@ class PneumaticLink:
         self.fast_tick_ns = min(b.profile.loop_period_ns for b in self.boards)
         self.t = sim.now
         self._p = [plant.port_pressure_pa(c) for c in self.channels]
+        self._x = [_counts(b, p) for b, p in zip(self.boards, self._p)]   # fractional ADRESH
         self._rate = [0.0] * len(self.boards)   # ADRESH counts per ns over the last tick
         self._event: Event | None = None
         self._recent_command = 0
@@ -68,7 +72,7 @@ class PneumaticLink:
         return on_valves
 
     def _on_bus(self, phase: str) -> None:
-        if phase == "start":
+        if phase == "sync":
             self.sync()
         else:
             self._plan()
@@ -85,8 +89,13 @@ class PneumaticLink:
         self.ticks += 1
         for i, b in enumerate(self.boards):
             p0, p1 = self._p[i], self.plant.port_pressure_pa(self.channels[i])
-            self._p[i] = p1
-            self._rate[i] = (_counts(b, p1) - _counts(b, p0)) / dt
+            if p1 != p0:
+                self._p[i] = p1
+                x1 = _counts(b, p1)
+                self._rate[i] = (x1 - self._x[i]) / dt
+                self._x[i] = x1
+            else:
+                self._rate[i] = 0.0
             b.advance(now, t0, p0, p1)
 
     def _tick(self) -> None:
@@ -112,7 +121,7 @@ class PneumaticLink:
             stall_end = b.stall_end_ns(now)
             if stall_end is not None:
                 need = max(stall_end - now, 1)
-            elif b.decide(b.reading(self._p[i])) != b.state:
+            elif b.decide(_code10(self._x[i])) != b.state:
                 need = max(b.next_sample_ns - now, 0)
             elif not moving:
                 continue
@@ -120,7 +129,7 @@ class PneumaticLink:
                 need = max(b.next_sample_ns - now, self._time_to_threshold(i, b))
             best = need if best is None else min(best, need)
         cap = MAX_TICK_NS
-        if not any(b.release_on or b.inflate_on for b in self.boards):
+        if not self.plant.flowing():
             cap = max(cap, int(self.plant.max_quiet_step_s() * S))
         if best is None:
             return None if not moving else cap
@@ -130,7 +139,7 @@ class PneumaticLink:
 
     def _time_to_threshold(self, i: int, b: PicRegulator) -> float:
         down, up = b.thresholds()
-        x = _counts(b, self._p[i])
+        x = self._x[i]
         rate = self._rate[i]
         if rate > 0 and up is not None:
             return 0.5 * max(up - x, 0.0) / rate
@@ -142,3 +151,9 @@ class PneumaticLink:
 def _counts(b: PicRegulator, pressure_pa: float) -> float:
     """The board's reading as a fractional ADRESH count (the quantiser's input)."""
     return b.sensor.output_v(pressure_pa) / 5.0 * 256.0
+
+
+def _code10(x: float) -> int:
+    """The 10-bit ADC code of a fractional ADRESH count (`adc_code` of the same voltage)."""
+    code = int(x * 4.0)
+    return 0 if code < 0 else 1023 if code > 1023 else code

@@ -92,10 +92,15 @@ __all__ = [
     "QUIET_SUBSTEP_S",
 ]
 
-ACTIVE_SUBSTEP_S = 100e-6
+ACTIVE_SUBSTEP_S = 200e-6
 """Longest internal substep while any valve is open or moving (resolves the ~ms valve ramps)."""
 
-QUIET_SUBSTEP_S = 1e-3
+OPEN_VALVE_QUIET_DP_PA = 50.0
+"""A fully open valve whose two sides differ by less than this carries no flow worth resolving at
+``ACTIVE_SUBSTEP_S``: the linearly implicit quiet step settles it (a regulator left releasing at
+atmosphere, as asm-2018 boots, costs no more than a closed one)."""
+
+QUIET_SUBSTEP_S = 5e-3
 """Longest internal substep with every valve closed (only relaxation: implicit, so any size is stable)."""
 
 LAMINAR_RATIO = 0.999
@@ -477,6 +482,11 @@ class PneumaticPlant:
         """A step the caller may take while every valve is closed (only slow relaxation)."""
         return QUIET_SUBSTEP_S
 
+    def flowing(self) -> bool:
+        """True while a valve ramps or an open valve carries flow (the last step's view): the
+        caller should then look at least every millisecond."""
+        return self._moving
+
     # ---------------------------------------------------------------------------- chamber shape
     def _volume(self, k: int) -> float:
         a, c, l0, _, _, dead, _, _, _ = self._mk[k]
@@ -659,10 +669,15 @@ class PneumaticPlant:
             return
         chambers = self.chambers
         rev = self._rev
+        changed = False
         for k in range(len(chambers)):
             if chambers[k].revision != rev[k]:
                 self._absorb_shape_changes()
+                changed = True
                 break
+        if self._quiet and not changed:
+            self.time_s += dt_s     # snapped to equilibrium by active(): nothing moves until an input
+            return
         hmax = ACTIVE_SUBSTEP_S if self._moving else QUIET_SUBSTEP_S
         if dt_s <= hmax:
             self._advance(1, dt_s)
@@ -764,7 +779,9 @@ class PneumaticPlant:
                     # ---- inflate valve: opening averaged over the substep (linear ramp)
                     s0 = s_in[i]
                     if on_in[i]:
-                        moving = True
+                        # an open valve across which the pressures have equalised is quiet
+                        if s0 < 1.0 or abs(ps_l[i] - pmi) > OPEN_VALVE_QUIET_DP_PA:
+                            moving = True
                         if s0 < 1.0:
                             t_full = (1.0 - s0) / r_in
                             if h <= t_full:
@@ -814,7 +831,8 @@ class PneumaticPlant:
                     # ---- release valve
                     s0 = s_out[i]
                     if on_out[i]:
-                        moving = True
+                        if s0 < 1.0 or abs(pmi - patm) > OPEN_VALVE_QUIET_DP_PA:
+                            moving = True
                         if s0 < 1.0:
                             t_full = (1.0 - s0) / r_out
                             if h <= t_full:

@@ -97,13 +97,19 @@ class HardwareSerial:
             return 0  # USART not enabled: the core's write would hang; nothing leaves the pin
         self.uno.output()
         line = self.uno.tx_line
+        uno = self.uno
+        if self._in_flight(uno.t) + len(data) <= TX_IN_FLIGHT:
+            # room for all of it: each byte enters the ring 5 µs after the last, far quicker than
+            # the line drains, so the line sees one burst starting at the first byte's instant
+            line.send(data, at_ns=uno.t + 5_000)
+            uno.charge(5_000 * len(data))
+            return len(data)
         for b in data:
-            self.uno.charge(5_000)
-            in_flight = self._in_flight(self.uno.t)
-            if in_flight >= TX_IN_FLIGHT:
+            uno.charge(5_000)
+            if self._in_flight(uno.t) >= TX_IN_FLIGHT:
                 # wait for the oldest byte's stop bit
-                self.uno.t = line.idle_at() - (TX_IN_FLIGHT - 1) * line.byte_ns
-            line.send((b,), at_ns=self.uno.t)
+                uno.t = line.idle_at() - (TX_IN_FLIGHT - 1) * line.byte_ns
+            line.send((b,), at_ns=uno.t)
         return len(data)
 
     def flush(self) -> None:
