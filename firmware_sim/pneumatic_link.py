@@ -29,7 +29,9 @@ from firmware_sim.pic_regulator import PicRegulator
 #: longest tick while air flows through a valve; otherwise the plant's own quiet step applies
 MAX_TICK_NS = 2 * MS
 #: a valve command makes the plant's flows jump; look closely for a while after one
-SETTLE_TICKS_AFTER_COMMAND = 3
+SETTLE_TICKS_AFTER_COMMAND = 1
+#: fraction of the predicted time to a threshold crossing that the next tick may cover
+APPROACH = 0.75
 
 
 class Plant(Protocol):
@@ -142,9 +144,9 @@ class PneumaticLink:
         x = self._x[i]
         rate = self._rate[i]
         if rate > 0 and up is not None:
-            return 0.5 * max(up - x, 0.0) / rate
+            return APPROACH * max(up - x, 0.0) / rate
         if rate < 0 and down is not None:
-            return 0.5 * max(x - (down + 1), 0.0) / -rate
+            return APPROACH * max(x - (down + 1), 0.0) / -rate
         return float("inf")
 
 
