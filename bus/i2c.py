@@ -101,7 +101,9 @@ class I2CBus:
         self._active: list[I2CTarget] = []   # targets taking part in the current segment
         self._read = False
         self._in_transaction = False
-        self._record: I2CTransaction | None = None
+        self._record: I2CTransaction | None = None   # kept only while tracing
+        self._segment_open = False
+        self._stretch_ns = 0
         self.transactions = 0
 
     # --- wiring -----------------------------------------------------------------------------
@@ -124,8 +126,15 @@ class I2CBus:
 
     # --- timing -----------------------------------------------------------------------------
     @property
-    def period_ns(self) -> int:
-        return int(round(1e9 / self.clock_hz))
+    def clock_hz(self) -> float:
+        return self._clock_hz
+
+    @clock_hz.setter
+    def clock_hz(self, value: float) -> None:
+        if not value > 0:
+            raise ValueError(f"{self.name}: SCL frequency must be positive, got {value}")
+        self._clock_hz = value
+        self.period_ns = int(round(1e9 / value))
 
     def byte_ns(self, target_stretch_ns: int = 0) -> int:
         return 9 * self.period_ns + target_stretch_ns
@@ -154,13 +163,15 @@ class I2CBus:
             target = self._targets.get(addr)
             self._active = [target] if target is not None else []
         ack = bool(self._active)
-        self._record = I2CTransaction(self._now(), self.name, addr, read, ack,
-                                      duration_ns=self.period_ns, period_ns=self.period_ns,
-                                      stretch_ns=self._stretch())
+        self._stretch_ns = max((t.stretch_ns for t in self._active), default=0)
+        self._segment_open = True
+        cost = self.byte_ns(self._stretch_ns)
+        if self.trace is not None:
+            self._record = I2CTransaction(self._now(), self.name, addr, read, ack,
+                                          duration_ns=self.period_ns + cost, period_ns=self.period_ns,
+                                          stretch_ns=self._stretch_ns)
         for t in self._active:
             t.on_start(read)
-        cost = self.byte_ns(self._record.stretch_ns)
-        self._record.duration_ns += cost
         return ack, cost
 
     def write(self, byte: int) -> tuple[bool, int]:
@@ -172,7 +183,7 @@ class I2CBus:
         ack = False
         for t in self._active:
             ack = bool(t.on_write(byte)) or ack
-        return ack, self._note(byte, ack, self.byte_ns(self._stretch()))
+        return ack, self._note(byte, ack, self.byte_ns(self._stretch_ns))
 
     def read(self, ack: bool) -> tuple[int, int]:
         """Clock one byte out of the target; `ack` is the master's answer (False on the last byte)."""
@@ -181,7 +192,7 @@ class I2CBus:
                 log.warning("%s: read clocked outside a read transaction", self.name)
             return 0xFF, self._note(0xFF, ack, self.byte_ns())  # SDA floats high: pull-ups read 0xFF
         byte = self._active[0].on_read() & 0xFF
-        return byte, self._note(byte, ack, self.byte_ns(self._stretch()))
+        return byte, self._note(byte, ack, self.byte_ns(self._stretch_ns))
 
     def stop(self) -> int:
         if self._in_transaction:
@@ -190,9 +201,6 @@ class I2CBus:
         return self.period_ns
 
     # --- internals --------------------------------------------------------------------------
-    def _stretch(self) -> int:
-        return max((t.stretch_ns for t in self._active), default=0)
-
     def _note(self, byte: int, ack: bool, cost_ns: int) -> int:
         if self._record is not None:
             self._record.data.append(byte)
@@ -204,11 +212,12 @@ class I2CBus:
         for t in self._active:
             t.on_stop()
         self._active = []
+        if self._segment_open:
+            self._segment_open = False
+            self.transactions += 1
         rec = self._record
         self._record = None
         if rec is not None:
-            self.transactions += 1
             rec.end = how
             rec.duration_ns += self.period_ns if how == "stop" else 0
-            if self.trace is not None:
-                self.trace(rec.as_record())
+            self.trace(rec.as_record())
