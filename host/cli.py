@@ -383,28 +383,26 @@ def cmd_set(args, out: TextIO) -> int:
     return 0
 
 
-def cmd_mode(args, out: TextIO) -> int:
+def _set_and_report(args, out: TextIO, key: str, setter: str, note: str = "") -> int:
+    """Write one of the board's mode registers (`Regulator.<setter>`) and report what was set."""
+    value = getattr(args, key)
     with _open_board(args) as board:
         reg = Regulator(board, args.address)
         reg.ensure_present()
-        m = reg.set_mode(args.mode)
+        written = getattr(reg, setter)(value)
     if args.json:
-        _dump_json({"address": args.address, "mode": args.mode, "value": int(m)}, out)
+        _dump_json({"address": args.address, key: value, "value": int(written)}, out)
     else:
-        out.write(f"{describe_address(args.address)}: mode {args.mode}\n")
+        out.write(f"{describe_address(args.address)}: {key} {value}{note}\n")
     return 0
+
+
+def cmd_mode(args, out: TextIO) -> int:
+    return _set_and_report(args, out, "mode", "set_mode")
 
 
 def cmd_state(args, out: TextIO) -> int:
-    with _open_board(args) as board:
-        reg = Regulator(board, args.address)
-        reg.ensure_present()
-        s = reg.set_state(args.state)
-    if args.json:
-        _dump_json({"address": args.address, "state": args.state, "value": int(s)}, out)
-    else:
-        out.write(f"{describe_address(args.address)}: state {args.state} (applied in manual mode)\n")
-    return 0
+    return _set_and_report(args, out, "state", "set_state", " (applied in manual mode)")
 
 
 def cmd_band(args, out: TextIO) -> int:

@@ -10,35 +10,10 @@ from __future__ import annotations
 import time
 
 from bus.clock import MS, S, Simulator
-from bus.i2c import I2CBus, I2CTarget
+from bus.i2c import I2CBus
 from firmware_sim.arduino import Uno
 from firmware_sim.sketches.standard_firmata import StandardFirmata
-
-
-class RegisterFile(I2CTarget):
-    name = "regfile"
-
-    def __init__(self, address: int):
-        self.address = address
-        self.regs = bytearray(range(256))
-        self.ptr = 0
-        self._first = False
-
-    def on_start(self, read: bool) -> None:
-        self._first = not read
-
-    def on_write(self, byte: int) -> bool:
-        if self._first:
-            self.ptr, self._first = byte, False
-        else:
-            self.regs[self.ptr] = byte
-            self.ptr = (self.ptr + 1) & 0xFF
-        return True
-
-    def on_read(self) -> int:
-        b = self.regs[self.ptr]
-        self.ptr = (self.ptr + 1) & 0xFF
-        return b
+from tests.firmware_sim.test_standard_firmata import RegisterFile
 
 
 def run(virtual_s: float = 10.0) -> dict:
