@@ -151,6 +151,10 @@ class I2CBus:
         if not self._in_transaction:
             log.warning("%s: address byte 0x%02X sent without START; ignored", self.name, addr)
             return False, self.byte_ns()
+        if self._segment_open:
+            # a second address byte without a START: the targets' part ends as at Sr
+            log.warning("%s: address byte 0x%02X sent inside a transaction without a START", self.name, addr)
+            self._end_segment("restart")
         addr &= 0x7F
         self._read = read
         if addr == GENERAL_CALL:

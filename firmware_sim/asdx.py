@@ -1,6 +1,6 @@
 """Honeywell ASDX analog pressure sensors (ASDXRRX030PDAA5 on the regulator board).
 
-Follows `specs/pic-regulator.md` ("Hardware") and `specs/devices.md` ("Honeywell ASDX"):
+Follows `../shared/specs/pic-regulator.md` ("Hardware") and `../shared/specs/devices.md` ("Honeywell ASDX"):
 
     Vout = 0.8 · Vs · (P − Pmin) / (Pmax − Pmin) + 0.1 · Vs        (ratiometric, 10 % … 90 % of Vs)
 
@@ -44,6 +44,8 @@ PARTS = {
 
 OUTPUT_MIN_FRACTION = 0.025
 OUTPUT_MAX_FRACTION = 0.975
+#: share of the 2 % band given to span (gain) error: a modelling choice; the datasheet gives the
+#: total band only
 SPAN_ERROR_FRACTION = 0.005
 
 

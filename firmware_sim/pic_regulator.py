@@ -1,6 +1,6 @@
 """The addressable pneumatic regulator board: PIC16F1825 firmware, ASDX sensor, two valves.
 
-Follows `specs/pic-regulator.md` (restating seed appendix D and the published firmware). Two
+Follows `../shared/specs/pic-regulator.md` (restating seed appendix D and the published firmware). Two
 firmware generations are profiles of one model: `asm-2018` (the paper's assembly firmware) and
 `c-2019` (the later C firmware).
 
@@ -75,7 +75,7 @@ class Register:
     meaning: str
 
 
-#: the firmware's register file (specs/pic-regulator.md, "Register file"); indices 0-15 and 24-31
+#: the firmware's register file (../shared/specs/pic-regulator.md, "Register file"); indices 0-15 and 24-31
 #: are plain array bytes the firmware never reads
 REGISTERS = (
     Register(16, "SETPOINT_HIGH", "rw", "set point in ADRESH counts (127 ≈ atmospheric)"),
@@ -127,7 +127,8 @@ PROFILES = {
     ),
     "c-2019": Profile(
         name="c-2019",
-        loop_period_ns=30 * MS + 20 * US,                 # 30 ms delay plus the loop body
+        loop_period_ns=30 * MS + 20 * US,                 # 30 ms delay plus the loop body (ADC
+                                                          # conversion and ~100 instructions: estimate)
         initial_fill=C2019_FILLER,
         initial_registers={16: 127, 18: HOLD, 21: 10, 22: MANUAL, 23: 1},
         initial_state=HOLD,
@@ -250,8 +251,15 @@ class PicRegulator(I2CTarget):
 
     # --- faults -------------------------------------------------------------------------------
     def inject_stall(self, now_ns: int, duration_ns: int) -> None:
-        """Freeze the firmware loop for `duration_ns` from `now_ns` (valves stay as they are)."""
+        """Freeze the firmware loop for `duration_ns` from `now_ns` (valves stay as they are).
+
+        The loop first runs up to `now_ns` (through the wiring, when there is one), so the
+        watchdog counts from the last iteration before the stall, not from an older one."""
+        if self.on_bus is not None:
+            self.on_bus("sync")
         self._stall_until = max(self._stall_until, now_ns + duration_ns)
+        if self.on_bus is not None:
+            self.on_bus("stored")       # the wiring must look again when the stall ends
 
     # --- the firmware loop --------------------------------------------------------------------
     def reading(self, pressure_pa: float) -> int:
@@ -268,9 +276,7 @@ class PicRegulator(I2CTarget):
         s = self.state
         if mode == AUTOMATIC:
             adresh = code10 >> 2
-            sp, hb = regs[16], regs[21]
-            mask = 0xFF if self.profile.band_bits == 8 else 0xFFFF
-            top, bottom = (sp + hb) & mask, (sp - hb) & mask
+            sp, top, bottom = self._band()
             if s == RELEASE:
                 if adresh < sp:
                     s = HOLD
@@ -284,6 +290,12 @@ class PicRegulator(I2CTarget):
         elif mode == MANUAL and desired <= INFLATE:
             s = desired
         return s
+
+    def _band(self) -> tuple[int, int, int]:
+        """Set point and the unsaturated band edges, in the profile's arithmetic width."""
+        sp, hb = self.regs[16], self.regs[21]
+        mask = 0xFF if self.profile.band_bits == 8 else 0xFFFF
+        return sp, (sp + hb) & mask, (sp - hb) & mask
 
     def iterate(self, code10: int) -> None:
         """One loop iteration with the ADC returning `code10`."""
@@ -300,9 +312,7 @@ class PicRegulator(I2CTarget):
         mode = regs[22] & 1 if self.profile.mask_mode_and_state else regs[22]
         if mode != AUTOMATIC:
             return None, None
-        sp, hb = regs[16], regs[21]
-        mask = 0xFF if self.profile.band_bits == 8 else 0xFFFF
-        top, bottom = (sp + hb) & mask, (sp - hb) & mask
+        sp, top, bottom = self._band()
         if self.state == RELEASE:
             return (sp - 1 if sp > 0 else None), None
         if self.state == HOLD:
@@ -357,11 +367,12 @@ class PicRegulator(I2CTarget):
     def _resume_time(self, t: int) -> tuple[int, bool]:
         """When the loop runs again after a stall covering sample time `t`, and whether it is the
         c-2019 watchdog (not cleared for longer than its period) that ends the stall."""
-        wdt = self.profile.watchdog_ns
-        if wdt is not None and self._stall_until - self._last_wdt_clear > wdt:
-            return self._last_wdt_clear + wdt, True
         period = self.profile.loop_period_ns
-        return t + (-(-(self._stall_until - t) // period)) * period, False
+        resume = t + (-(-(self._stall_until - t) // period)) * period
+        wdt = self.profile.watchdog_ns
+        if wdt is not None and resume - self._last_wdt_clear > wdt:
+            return self._last_wdt_clear + wdt, True
+        return resume, False
 
     def stall_end_ns(self, now_ns: int) -> int | None:
         """When the loop next runs after an injected stall covering `now_ns` (the watchdog

@@ -6,8 +6,8 @@ plant (`plants/pneumatics.py`). The plant and the boards advance together in tic
 - While nothing moves (the plant reports itself inactive and every board's next iteration would
   leave its state alone), no tick is scheduled at all: holding regulators cost nothing.
 - While something moves, the next tick is chosen from each board's distance to its nearest
-  switching threshold and the rate its reading moved at over the last tick: half the predicted
-  time to the crossing, never less than the fastest board's sample period nor more than
+  switching threshold and the rate its reading moved at over the last tick: part of the predicted
+  time to the crossing (`APPROACH`), never less than the fastest board's sample period nor more than
   `MAX_TICK_NS`. Ticks therefore shrink geometrically towards a crossing and the board acts at the
   sample where its quantised reading crosses, as the firmware does, without a Python call per
   sample elsewhere. Within a tick each board samples the pressure interpolated linearly between the

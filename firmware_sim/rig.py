@@ -47,6 +47,8 @@ class RigError(ValueError):
 
 
 # --- schema: field -> (type, default); None default = required ------------------------------
+# Defaults are the regulator bench of seed appendix D: ~190 kPa supply (D.5), 30 cm of 3.2 mm
+# tubing (D.5.2), the 1 cm x 9 cm McKibben of Fig. D.4; the sensor is the board's ASDXRRX030PDAA5 (D.4).
 TOP = {"name": (str, None), "description": (str, ""), "seed": (int, 0)}
 TABLES = {
     "bus": {"clock_hz": (float, 100_000.0)},
@@ -173,12 +175,17 @@ def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | 
             raise loc.error(f"[[{kind_name}]] must be an array of tables", key=kind_name)
         out = []
         for i, item in enumerate(items):
+            if not isinstance(item, dict):
+                raise loc.error(f"[[{kind_name}]] entries must be tables, got {item!r}", key=kind_name)
             for key in item:
                 if key not in fields:
                     raise loc.error(f"unknown key {key!r} in [[{kind_name}]]", kind_name, i, key)
             dev = {k: _field(item, k, kind, d, loc, kind_name, i) for k, (kind, d) in fields.items()}
             if dev["name"] in names:
                 raise loc.error(f"device name {dev['name']!r} used twice", kind_name, i, "name")
+            if dev["name"] in TABLES or dev["name"] in DEVICES or dev["name"] in TOP:
+                raise loc.error(f"device name {dev['name']!r} is reserved for a table or kind",
+                                kind_name, i, "name")
             names[dev["name"]] = kind_name
             dev["_line"] = loc.line(kind_name, i, "address") or loc.line(kind_name, i)
             out.append(dev)
@@ -186,7 +193,12 @@ def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | 
     _apply_overrides(cfg, overrides or {})
     if seed is not None:
         cfg["seed"] = int(seed)
-    _check(cfg, loc)
+    try:
+        _check(cfg, loc)
+    except RigError as e:
+        if overrides:
+            raise RigError(f"{e} (after --set {', '.join(f'{k}={v}' for k, v in overrides.items())})") from None
+        raise
     return path, cfg
 
 
@@ -239,6 +251,12 @@ def _check(cfg: dict, loc: _Locator) -> None:
         for k in ("supply_kpa", "tube_length_m", "tube_bore_m"):
             if not r[k] > 0:
                 raise loc.error(f"{k} must be positive, got {r[k]}", "regulator", i, k)
+    for i, a in enumerate(cfg["actuator"]):
+        for k in ("rest_length_m", "diameter_m"):
+            if not a[k] > 0:
+                raise loc.error(f"{k} must be positive, got {a[k]}", "actuator", i, k)
+        if a["load_n"] < 0:
+            raise loc.error(f"load_n must be >= 0, got {a['load_n']}", "actuator", i, "load_n")
     if not cfg["bus"]["clock_hz"] > 0:
         raise loc.error("clock_hz must be positive", "bus", None, "clock_hz")
 

@@ -1,6 +1,6 @@
 """Driver for the addressable pneumatic regulator (seed appendix D), over Firmata I2C.
 
-The board is an I2C slave exposing a 32-byte register array (``specs/pic-regulator.md``):
+The board is an I2C slave exposing a 32-byte register array (``../shared/specs/pic-regulator.md``):
 
 =====  ====================  ==========================================================
 index  name                  meaning

@@ -1,7 +1,7 @@
 """Units of the pneumatic regulator: kPa, psi, and the counts of its ADC.
 
 The regulator's sensor is a Honeywell ASDX RR X 030PD A A 5 (±30 psi differential, 5 V supply,
-ratiometric). Its transfer function (datasheet; ``specs/pic-regulator.md``) is
+ratiometric). Its transfer function (datasheet; ``../shared/specs/pic-regulator.md``) is
 
     Vout = 0.8·Vs·(P − Pmin)/(Pmax − Pmin) + 0.1·Vs,    Pmin = −30 psi, Pmax = +30 psi, Vs = 5 V,
 

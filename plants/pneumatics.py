@@ -195,7 +195,7 @@ class ChannelParams:
     supply_gauge_pa: float = 190e3
     """In-line supply pressure: approximately 190 kPa (seed sect. D.5 and Fig. D.7)."""
     inflate: ValveParams = INFLATE_VALVE
-    """Supply -> manifold valve (RC5 / SOL 2, seed Fig. D.2 and specs/pic-regulator.md)."""
+    """Supply -> manifold valve (RC5 / SOL 2, seed Fig. D.2 and ../shared/specs/pic-regulator.md)."""
     release: ValveParams = RELEASE_VALVE
     """Manifold -> atmosphere valve (RC4 / SOL 1)."""
     manifold_volume_m3: float = 0.2e-6

@@ -1,4 +1,4 @@
-"""The Uno's 20 I/O pins as the AVR core drives them (`specs/devices.md`, "Arduino Uno").
+"""The Uno's 20 I/O pins as the AVR core drives them (`../shared/specs/devices.md`, "Arduino Uno").
 
 Digital pins 0-13, analog pins 14-19 (A0-A5, also usable as digital pins). PWM through
 `analogWrite` on 3, 9, 10, 11 (Timers 2 and 1, 490.2 Hz) and 5, 6 (Timer0, 976.6 Hz).

@@ -1,6 +1,6 @@
 """Arduino Uno (ATmega328P at 16 MHz with the ATmega16U2 USB-serial bridge) running a sketch.
 
-Follows the AVR Arduino core as restated in `specs/devices.md` ("Arduino Uno core and Wire").
+Follows the AVR Arduino core as restated in `../shared/specs/devices.md` ("Arduino Uno core and Wire").
 
 How a sketch runs in virtual time
 ---------------------------------
@@ -34,11 +34,12 @@ Reset and bootloader
 --------------------
 Opening the USB port pulses DTR, which resets the 328P through its 100 nF capacitor. Optiboot then
 listens for an STK500 upload for `BOOT_WINDOW_NS` (its 1 s watchdog timeout, within the 0.5-1.5 s
-of `specs/devices.md`), swallowing whatever arrives, and starts the sketch. `millis()` counts from
+of `../shared/specs/devices.md`), swallowing whatever arrives, and starts the sketch. `millis()` counts from
 the start of the sketch (Timer0 is set up by the core's `init()`).
 
-Not modelled: interrupts from sketches (`attachInterrupt`), EEPROM, sleep modes, the watchdog, and
-the 16U2's own buffering latency (bytes reach the host at the end of their stop bit).
+Not modelled: interrupts from sketches (`attachInterrupt`), EEPROM, sleep modes, the watchdog. The
+16U2's forwarding to USB (4.096 ms flushes) is modelled in `UsbSerial`; the host's USB polling and
+OS latency are not.
 """
 
 from __future__ import annotations
@@ -63,9 +64,10 @@ TIMER0_OVERFLOW_NS = 64 * 256 * 1_000_000_000 // F_CPU
 #: micros() resolution: Timer0 ticks every 64 cycles = 4 µs
 MICROS_TICK_NS = 64 * 1_000_000_000 // F_CPU
 
-#: the core's main() loop plus serialEventRun() between two loop() calls
+#: the core's main() loop plus serialEventRun() between two loop() calls (~16 cycles: estimate)
 LOOP_OVERHEAD_NS = 1 * US
-#: CPU time of API calls that do not block (cycle counts of the AVR core, rounded)
+#: CPU time of API calls that do not block: estimates from the AVR core's code paths at 16 MHz,
+#: rounded (not measurements; analogRead follows the ATmega328P datasheet's 13 ADC clocks)
 COST_NS = {
     "pinMode": 3 * US,
     "digitalWrite": 3_500,        # ~56 cycles: pin-to-port lookups, PWM turn-off, SREG save
@@ -247,7 +249,9 @@ class Uno:
         self._pass_output = False
         self._pass_start = 0
         self._pass_len = LOOP_OVERHEAD_NS
-        self._wake_delay: int | None = None
+        self._millis_wake: int | None = None
+        self._micros_wake: int | None = None
+        self._running = False
         self._read_offset: int | None = None
         self._millis_read_t = 0
         self._millis_hint: int | None = None
@@ -270,6 +274,7 @@ class Uno:
             self._cpu_event = None
         self._reset_pending = self.sketch is not None and self._running
         self.sketch = None
+        self._sleeping = False
         self.t = self.sim.now
         for ev in self._outputs:
             ev.cancel()
@@ -282,8 +287,6 @@ class Uno:
         start = self.sim.now + (BOOT_WINDOW_NS if bootloader else 0)
         self._cpu_event = self.sim.call_at(start, self._start_sketch, priority=CPU_PRIORITY)
 
-    _running = False
-
     def _start_sketch(self) -> None:
         self.booting = False
         self._reset_pending = False
@@ -292,7 +295,7 @@ class Uno:
         self._sketch_start = self.sim.now
         self.sketch = self.sketch_class(self)
         self._begin_pass()
-        self._run(self.sketch.setup)
+        self._run(self.sketch.setup, first_loop=True)
 
     def _loop_pass(self) -> None:
         self._cpu_event = None
@@ -304,11 +307,14 @@ class Uno:
     def _begin_pass(self) -> None:
         self._pass_start = self.t
         self._pass_output = False
-        self._wake_delay = None
+        self._millis_wake: int | None = None   # from the last millis() read to its next step
+        self._micros_wake: int | None = None
         self._read_offset = None
         self._millis_hint = None
 
-    def _run(self, body: Callable[[], None], overhead: int = 0) -> None:
+    def _run(self, body: Callable[[], None], overhead: int = 0, first_loop: bool = False) -> None:
+        """Run setup() or one loop() pass, then schedule the next pass (`first_loop`: after
+        setup(), which is never skipped as idle)."""
         self._running = True
         try:
             body()
@@ -317,17 +323,18 @@ class Uno:
         finally:
             self._running = False
         self.t += overhead
-        idle = not self._pass_output and not self.sketch.spin_exact
+        idle = not (first_loop or self._pass_output or self.sketch.spin_exact)
         if idle:
             # identical passes of this length would follow; wake at the first one that sees a
             # change in what this one read
             self._sleeping = True
             self._pass_len = max(self.t - self._pass_start, 1)
-            if self._millis_hint is not None:
-                self._wake_delay = self._millis_hint_delay()
-            if self._wake_delay is None:
+            if self._millis_hint is not None and self._millis_wake is not None:
+                self._millis_wake = self._millis_hint_delay()
+            delays = [d for d in (self._millis_wake, self._micros_wake) if d is not None]
+            if not delays:
                 return                # nothing this pass read can change on its own: wait for wake()
-            when = self._pass_start + -(-self._wake_delay // self._pass_len) * self._pass_len
+            when = self._pass_start + -(-min(delays) // self._pass_len) * self._pass_len
         else:
             when = self.t
         self._cpu_event = self.sim.call_at(when, self._loop_pass, priority=CPU_PRIORITY)
@@ -368,11 +375,7 @@ class Uno:
         if self._read_offset is None:
             self._read_offset = self.t - self._pass_start
 
-    def _wake_at(self, when: int) -> None:
-        """A time input read now next changes at `when`."""
-        delay = when - self.t
-        if self._wake_delay is None or delay < self._wake_delay:
-            self._wake_delay = delay
+
 
     def elapsed_ns(self) -> int:
         return self.t - self._sketch_start
@@ -398,13 +401,13 @@ class Uno:
         self.charge(COST_NS["clock"])
         self._millis_read_t = self.t
         n = self.elapsed_ns() // TIMER0_OVERFLOW_NS
-        self._wake_at(self._sketch_start + (n + 1) * TIMER0_OVERFLOW_NS)
+        self._millis_wake = self._sketch_start + (n + 1) * TIMER0_OVERFLOW_NS - self.t
         return (n + (3 * n) // 125) & 0xFFFFFFFF
 
     def micros(self) -> int:
         self.charge(COST_NS["clock"])
         ticks = self.elapsed_ns() // MICROS_TICK_NS
-        self._wake_at(self._sketch_start + (ticks + 1) * MICROS_TICK_NS)
+        self._micros_wake = self._sketch_start + (ticks + 1) * MICROS_TICK_NS - self.t
         return (ticks * 4) & 0xFFFFFFFF
 
     def delay_ns(self, duration_ns: int) -> None:
@@ -418,7 +421,7 @@ class Uno:
         if self.t <= self.sim.now:
             action(*args)
             return
-        self._outputs = [e for e in self._outputs if not e.cancelled and e.time > self.sim.now]
+        self._outputs = [e for e in self._outputs if not e.cancelled and e.time >= self.sim.now]
         self._outputs.append(self.sim.call_at(self.t, action, *args))
 
     # --- pins -------------------------------------------------------------------------------

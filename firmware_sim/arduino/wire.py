@@ -1,13 +1,14 @@
-"""`Wire` on the ATmega328P's TWI, with the AVR core's semantics (`specs/devices.md`).
+"""`Wire` on the ATmega328P's TWI, with the AVR core's semantics (`../shared/specs/devices.md`).
 
 - SCL = F_CPU / (16 + 2·TWBR) with prescaler 1. `begin()` sets 100 kHz (TWBR = 72); `setClock(f)`
   uses the core's integer formula TWBR = ((F_CPU / f) - 16) / 2, so the bus runs at the rate that
   formula really gives. Before `begin()` TWBR is 0 and a transaction still runs (the core's
   `twi_writeTo` sets TWEN itself), at F_CPU / 16 = 1 MHz.
-- 32-byte buffers (BUFFER_LENGTH): `write()` beyond 32 bytes sets the write error and returns 0;
-  `requestFrom` clamps the count to 32.
-- `endTransmission()` returns 0 ok, 1 data too long, 2 NACK on address, 3 NACK on data, 4 other,
-  5 timeout. Data bytes after a NACKed one are not sent (the TWI state machine stops).
+- 32-byte buffers (BUFFER_LENGTH): `write()` beyond 32 bytes sets the write error and returns 0
+  (the bytes that fitted are kept and sent); `requestFrom` clamps the count to 32.
+- `endTransmission()` returns 0 ok, 2 NACK on address, 3 NACK on data, 4 other, 5 timeout. Code 1
+  (data too long) exists in the core's `twi_writeTo` for lengths beyond its own 32-byte buffer,
+  which Wire's 32-byte buffer never passes on, so as on the chip it is never returned here. Data bytes after a NACKed one are not sent (the TWI state machine stops).
 - `requestFrom()` returns the number of bytes read: 0 when the address is NACKed (a STOP is sent).
   The master ACKs every byte but the last.
 - `endTransmission(False)` / `requestFrom(..., False)` keep the bus: the next transaction starts
@@ -27,7 +28,8 @@ if TYPE_CHECKING:
 
 BUFFER_LENGTH = 32
 F_CPU = 16_000_000
-#: CPU time of twi_writeTo / twi_readFrom around the bus time: set-up and state polling
+#: CPU time of twi_writeTo / twi_readFrom around the bus time: set-up and state polling (an
+#: estimate of ~160 cycles of the core's code at 16 MHz, not a measurement)
 TWI_CALL_NS = 10_000
 
 
@@ -96,19 +98,18 @@ class TwoWire:
         values = [data] if isinstance(data, int) else list(data)
         if not self._transmitting:
             return 0   # the core's slave-transmit path; a master-only emulation stores nothing
-        n = 0
         for v in values:
             if len(self._tx) >= BUFFER_LENGTH:
-                self.write_error = True
-                return n
+                self.write_error = True   # the core's write(byte) returns 0; write(buf, n) still n
+                return 0 if len(values) == 1 else len(values)
             self._tx.append(int(v) & 0xFF)
-            n += 1
-        return n
+        return len(values)
+
+    def getWriteError(self) -> int:
+        return int(self.write_error)
 
     def endTransmission(self, send_stop: bool = True) -> int:
         self._transmitting = False
-        if self.write_error:
-            return 1
         status = self._transfer(lambda: self._write_bytes(self._tx), send_stop)
         self._tx = []
         return status

@@ -4,7 +4,7 @@ Follows, function by function, `examples/StandardFirmata/StandardFirmata.ino` of
 with the library parts it runs on: `FirmataParser` (the input state machine), `FirmataMarshaller`
 (the 7-bit encodings of every message sent), `FirmataClass` (version blink, pin mode and state
 tables), the ATmega328P block of `Boards.h` and, for SERVO mode, the bookkeeping of the AVR Servo
-library. `specs/devices.md` ("StandardFirmata on the Uno") restates the facts a client relies on.
+library. `../shared/specs/devices.md` ("StandardFirmata on the Uno") restates the facts a client relies on.
 Names are the sketch's own (`setPinModeCallback`, `readAndReportData`, `queryIndex`, ...), so this
 file can be read next to the C++.
 

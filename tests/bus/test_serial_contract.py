@@ -73,15 +73,6 @@ def _builder(profile: RigProfile):
     return getattr(echo_rig, func)
 
 
-def _firmata_available() -> str | None:
-    try:
-        from firmware_sim.rig import build_rig
-        build_rig(FIRMATA.spec)
-    except Exception as e:  # the built-in rig is someone else's work in progress
-        return f"{FIRMATA.spec} not buildable: {e}"
-    return None
-
-
 class InProcess:
     """`softloop://` through pyserial's URL handler mechanism."""
 
@@ -147,8 +138,6 @@ class Emulator:
                 ids=[f"{e}-{p.name}" for p in PROFILES for e in ENDPOINTS])
 def harness(request):
     kind, profile = request.param
-    if profile is FIRMATA and (why := _firmata_available()):
-        pytest.skip(why)
     if kind == "softloop":
         urlhandler.register()
         h = InProcess(profile)

@@ -37,20 +37,23 @@ def test_any_master_behaviour_is_survived(factory, seq):
     target = factory()
     bus = I2CBus(lambda: 0)
     bus.attach(target)
-    open_ = False
+    open_ = writing = False
     for op in seq:
         if op[0] == "start":
             assert bus.start() > 0
-            open_ = True
+            open_, writing = True, False
         elif op[0] == "stop":
             assert bus.stop() > 0
-            open_ = False
+            open_ = writing = False
         elif op[0] == "addr":
             ack, cost = bus.address(op[1], op[2])
             assert ack == (open_ and op[1] == target.address) and cost > 0
+            writing = ack and not op[2]
         elif op[0] == "write":
             ack, _ = bus.write(op[1])
-            assert ack in (True, False)
+            # the MSSP ACKs every byte written to it (the firmware discards what it cannot
+            # store); nobody ACKs a byte outside an addressed write
+            assert ack == writing
         else:
             byte, _ = bus.read(op[1])
             assert 0 <= byte <= 255

@@ -1,5 +1,5 @@
 """The regulator firmware's register-file protocol and control law, rule by rule, per profile
-(specs/pic-regulator.md). The board is driven through a real I2C bus, as a master would."""
+(../shared/specs/pic-regulator.md). The board is driven through a real I2C bus, as a master would."""
 
 import logging
 
@@ -282,3 +282,22 @@ def test_stall_freezes_valves():
     a.advance(20_000_000, 5_000_000, 100e3, 100e3)
     assert a.state == RELEASE                           # inflate -> hold -> release once running
     assert len(changes) == 2
+
+
+def test_a_short_stall_on_an_idle_board_does_not_trip_the_watchdog():
+    """Through the real wiring: the board holds (no ticks) for seconds, then stalls for 1 s."""
+    from bus.clock import Simulator
+    from firmware_sim.pneumatic_link import PneumaticLink
+    from plants.mckibben import McKibben
+    from plants.pneumatics import ChannelParams, PneumaticPlant
+    sim = Simulator()
+    c = board("c-2019", 4)
+    link = PneumaticLink(sim, PneumaticPlant([ChannelParams()], [McKibben()], [0]), [c])
+    link.start()
+    sim.run(until=10_000_000_000)
+    sim.call_at(10_000_000_000, c.inject_stall, 10_000_000_000, 1_000_000_000)
+    sim.run(until=12_000_000_000)
+    assert c.resets == 0
+    sim.call_at(12_000_000_000, c.inject_stall, 12_000_000_000, 3_000_000_000)
+    sim.run(until=16_000_000_000)
+    assert c.resets == 1 and c.regs[22] == 1            # 3 s > the 2 s watchdog: reset

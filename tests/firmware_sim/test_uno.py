@@ -41,12 +41,12 @@ def test_millis_follows_timer0_overflows():
     sim.run(until=0)
     # after n overflows millis = n + floor(3n/125): 1000 overflows (1.024 s) -> 1024 ms
     uno.t = 1000 * TIMER0_OVERFLOW_NS
-    assert uno.millis() - 0 == 1024 or uno.millis() == 1024
+    assert uno.millis() == 1024
     uno.t = 41 * TIMER0_OVERFLOW_NS
     assert uno.millis() == 41 + 0   # 3*41 = 123 < 125: no correction yet
     uno.t = 42 * TIMER0_OVERFLOW_NS
     assert uno.millis() == 43       # the skip every ~42 ms
-    uno.t = 1_000_000 * 4 // 4 * 1000   # 1 s in ns
+    uno.t = 1 * S
     assert uno.micros() == 1_000_000
 
 
@@ -157,7 +157,7 @@ def test_wire_status_codes_and_timing():
             self.results.append(w.endTransmission())
             w.beginTransmission(0x26)
             self.results.append(w.write(bytes(40)))
-            self.results.append(w.endTransmission())
+            self.results.append((w.getWriteError(), w.endTransmission()))
             self.results.append(w.requestFrom(0x26, 3))
             self.results.append([w.read() for _ in range(4)])
             self.results.append(w.requestFrom(0x27, 3))
@@ -169,7 +169,8 @@ def test_wire_status_codes_and_timing():
     sim.run(until=1 * S)
     r = uno.sketch.results
     assert r[:3] == [0, 2, 3]
-    assert r[3] == 32 and r[4] == 1             # 32-byte buffer: too long, nothing sent
+    assert r[3] == 40 and r[4] == (1, 0)        # 32 bytes kept and sent, the write error set
+    assert store.data[3:] == [0] * 32
     assert r[5] == 3 and r[6] == [0x5A, 0x5A, 0x5A, -1]
     assert r[7] == 0 and r[8] == 32             # NACK -> 0; clamp to BUFFER_LENGTH
     assert store.data[:3] == [1, 2, 0xEE]       # the byte after the NACKed one was not sent
@@ -245,3 +246,47 @@ def test_idle_loop_sleeps_until_millis_changes_equivalently():
         sim.run(until=200 * MS)
         results.append(out)
     assert results[0] == results[1] == results[2] and len(results[0]) > 20
+
+
+def test_an_idle_setup_still_starts_loop():
+    class Quiet(Sketch):
+        def setup(self):
+            self.passes = 0
+
+        def loop(self):
+            self.passes += 1
+            self.state_changed()
+            self.delay(1)
+    sim, _, uno, _ = rig(Quiet)
+    uno.power_on()
+    sim.run(until=50 * MS)
+    assert 40 < uno.sketch.passes <= 51
+
+
+def test_a_reset_while_asleep_never_runs_loop_inside_setup():
+    events = []
+
+    class Watch(Sketch):
+        def setup(self):
+            self.Serial.begin(57600)
+            events.append(("setup-start", self.board.t))
+            self.delay(5)
+            self.Serial.available()            # syncs: the byte below arrives during setup()
+            events.append(("setup-end", self.board.t))
+
+        def loop(self):
+            events.append(("loop", self.board.t))
+            self.Serial.available()
+            self.delay(1)
+    sim, _, uno, _ = rig(Watch)
+    uno.power_on()
+    sim.run(until=20 * MS)                     # asleep between passes
+    uno.reset()
+    start = sim.now + BOOT_WINDOW_NS
+    sim.call_at(start + 1 * MS, uno.usb.host_write, b"x")
+    sim.run(until=start + 20 * MS)
+    after = [e for e in events if e[1] >= start]
+    assert after[0][0] == "setup-start" and after[1][0] == "setup-end"
+    loops = [t for name, t in after if name == "loop"]
+    assert loops and loops[0] >= after[1][1]                 # loop() only after setup() ended
+    assert len(loops) == len(set(loops))                     # one chain of passes, not two

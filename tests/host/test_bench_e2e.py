@@ -231,6 +231,8 @@ def test_demo_prints_the_table_beside_the_paper(capsys):
     assert code == 0, err
     assert out.startswith("Table D.2 step test: regulator 38 (0x26)")
     assert "0.27 ± 0.12" in out or "0.27 +/- 0.12" in out       # the paper's column
+    row = next(line.split() for line in out.splitlines() if line.split()[:1] == ["103"])
+    assert 0.0 < float(row[2]) < 0.4                             # the measured settling time
 
 
 @needs_bench
