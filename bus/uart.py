@@ -128,6 +128,23 @@ def received_byte(byte: int, tx_baud: float, rx_baud: float) -> int | None:
     return _reception_table(tx_baud / rx_baud)[byte & 0xFF]
 
 
+def received_bytes(data: bytes, tx_baud: float, rx_baud: float) -> bytes:
+    """`received_byte` over a whole chunk: what the receiver stores (glitches left out)."""
+    if tx_baud == rx_baud:
+        return data
+    if not (tx_baud > 0 and rx_baud > 0):
+        raise ValueError(f"baud rates must be positive, got {tx_baud} and {rx_baud}")
+    table, lost = _translation(tx_baud / rx_baud)
+    return data.translate(table, lost)
+
+
+@lru_cache(maxsize=16)
+def _translation(ratio: float) -> tuple[bytes, bytes]:
+    """`bytes.translate` arguments for one rate ratio: the map and the bytes that vanish."""
+    rx = _reception_table(ratio)
+    return bytes(0 if r is None else r for r in rx), bytes(b for b, r in enumerate(rx) if r is None)
+
+
 @lru_cache(maxsize=16)
 def _reception_table(ratio: float) -> tuple[int | None, ...]:
     """`received_byte` for all 256 bytes at one rate ratio (tx bit cells per rx bit cell)."""

@@ -42,7 +42,7 @@ from serial import rfc2217
 
 from bus.clock import RealtimeSimulator
 from bus.endpoints import RealtimeEndpoint, SerialDevice, device_line_baud
-from bus.uart import received_byte
+from bus.uart import received_bytes
 
 log = logging.getLogger(__name__)
 
@@ -289,8 +289,7 @@ class Rfc2217Endpoint(TcpEndpoint):
         if host is None or line is None or host == line:
             return data
         tx, rx = (host, line) if to_device else (line, host)
-        out = (received_byte(b, tx, rx) for b in data)
-        return bytes(b for b in out if b is not None)
+        return received_bytes(data, tx, rx)
 
 
 class _Connection:

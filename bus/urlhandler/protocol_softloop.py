@@ -70,7 +70,7 @@ from serial.serialutil import LF, PortNotOpenError, SerialBase, SerialException,
 
 from bus.clock import S, Simulator, ns
 from bus.endpoints import device_line_baud
-from bus.uart import byte_time_ns, received_byte
+from bus.uart import byte_time_ns, received_bytes
 
 SCHEME = "softloop"
 ENTRY_POINT_GROUP = "softloop.rigs"
@@ -229,8 +229,7 @@ class Serial(SerialBase):
         if line is None or line == host:
             return data
         tx, rx = (host, line) if to_device else (line, host)
-        out = (received_byte(b, tx, rx) for b in data)
-        return bytes(b for b in out if b is not None)
+        return received_bytes(data, tx, rx)
 
     def _inject(self, data: bytes) -> None:
         data = self._garble(data, to_device=True)

@@ -128,3 +128,13 @@ def test_all_ones_survive_a_moderate_mismatch_and_a_too_fast_start_bit_is_lost()
 def test_received_byte_rejects_non_positive_rates():
     with pytest.raises(ValueError):
         received_byte(0x55, 0, 9600)
+
+
+def test_received_bytes_is_received_byte_over_a_chunk():
+    from bus.uart import received_byte, received_bytes
+    data = bytes(range(256)) * 2
+    for tx, rx in [(57600, 58823.5), (9600, 58823.5), (58823.5, 9600), (115200, 57600), (57600, 57600)]:
+        expect = bytes(b for b in (received_byte(x, tx, rx) for x in data) if b is not None)
+        assert received_bytes(data, tx, rx) == expect
+    assert received_bytes(b"same", 57600, 58823.5) == b"same"       # 2 % is within tolerance
+    assert received_bytes(b"same", 9600, 57600) != b"same"
