@@ -483,22 +483,33 @@ def _write_csv(rows, fh: TextIO) -> None:
         w.writerow(row)
 
 
-def cmd_profile(args, out: TextIO) -> int:
-    check_interval(args.interval_ms, 1)
+def _run_protocol(args, out: TextIO, run):
+    """Open the board, run `run(board)` and write its CSV rows where `--csv` says. Returns
+    (result, port name), or None when the CSV went to stdout and nothing else is to be printed."""
     fh = _open_output(args.csv)
     try:
         with _open_board(args) as board:
-            res = protocols.profile_test(board, args.address, hold_s=args.hold, ramp_s=args.ramp,
-                                         interval_ms=args.interval_ms, progress=_progress())
+            res = run(board)
             port = board.name
         if fh is not None:
             _write_csv(res.csv_rows(), fh)
         elif args.csv == "-":
             _write_csv(res.csv_rows(), out)
-            return 0
+            return None
     finally:
         if fh is not None:
             fh.close()
+    return res, port
+
+
+def cmd_profile(args, out: TextIO) -> int:
+    check_interval(args.interval_ms, 1)
+    got = _run_protocol(args, out, lambda board: protocols.profile_test(
+        board, args.address, hold_s=args.hold, ramp_s=args.ramp, interval_ms=args.interval_ms,
+        progress=_progress()))
+    if got is None:
+        return 0
+    res, port = got
     if args.json:
         _dump_json({"port": port, **res.as_dict()}, out)
         return 0
@@ -521,20 +532,12 @@ def cmd_disturbance(args, out: TextIO) -> int:
     if args.servo == args.manual:
         raise ValueError("SERVO and MANUAL must be two different addresses")
     ASDX_030PD.check_kpa(args.setpoint)
-    fh = _open_output(args.csv)
-    try:
-        with _open_board(args) as board:
-            res = protocols.disturbance_test(board, args.servo, args.manual, setpoint_kpa=args.setpoint,
-                                             interval_ms=args.interval_ms, progress=_progress())
-            port = board.name
-        if fh is not None:
-            _write_csv(res.csv_rows(), fh)
-        elif args.csv == "-":
-            _write_csv(res.csv_rows(), out)
-            return 0
-    finally:
-        if fh is not None:
-            fh.close()
+    got = _run_protocol(args, out, lambda board: protocols.disturbance_test(
+        board, args.servo, args.manual, setpoint_kpa=args.setpoint, interval_ms=args.interval_ms,
+        progress=_progress()))
+    if got is None:
+        return 0
+    res, port = got
     if args.json:
         _dump_json({"port": port, **res.as_dict()}, out)
         return 0
