@@ -337,7 +337,9 @@ class Uno:
             when = self._pass_start + -(-min(delays) // self._pass_len) * self._pass_len
         else:
             when = self.t
-        self._cpu_event = self.sim.call_at(when, self._loop_pass, priority=CPU_PRIORITY)
+        # another CPU's catch-up (a second Uno on the scheduler) may have carried `now` past
+        # this one's time line: it then continues from `now`
+        self._cpu_event = self.sim.call_at(max(when, self.sim.now), self._loop_pass, priority=CPU_PRIORITY)
 
     def wake(self) -> None:
         """An input changed (serial byte, pin level): a sleeping CPU resumes at the first pass
