@@ -395,6 +395,7 @@ class PneumaticPlant:
         self._update_heat_conductances()
         self._rate = 0.0  # largest |dp/dt| of the last substep (Pa/s)
         self._quiet = False  # True after active() found equilibrium and snapped the state
+        self._frozen = [False] * nc  # chambers snapped at equilibrium, skipped by the integrator
         self._moving = False  # some valve open or ramping
 
     # ---------------------------------------------------------------------------- inputs
@@ -406,12 +407,14 @@ class PneumaticPlant:
             self._on_in[channel] = inflate_on
             self._on_out[channel] = release_on
             self._quiet = False
+            self._frozen[self.connections[channel]] = False
             self._moving = True
 
     def set_supply_pa(self, channel: int, gauge_pa: float) -> None:
         """Change a channel's supply gauge pressure."""
         self._ps[channel] = self._patm + float(gauge_pa)
         self._quiet = False
+        self._frozen[self.connections[channel]] = False
 
     # ---------------------------------------------------------------------------- outputs
     def port_pressure_pa(self, channel: int) -> float:
@@ -515,6 +518,7 @@ class PneumaticPlant:
                 iso = self._ha[k] == math.inf
                 self._pc[k] *= (v_old / v_new) ** (1.0 if iso else self._g)
             ch._set_state(self._pc[k] - self._patm, self._len[k])
+            self._frozen[k] = False
         self._quiet = False
 
     # ---------------------------------------------------------------------------- activity
@@ -531,11 +535,17 @@ class PneumaticPlant:
             return True
         if self._quiet:
             return False
-        if self._ramping():
+        # chambers settle one by one: a settled chamber is snapped and skipped by the integrator
+        # until one of its inputs changes, so quiet chambers cost nothing while others move
+        frozen = self._frozen
+        for k, feeds in enumerate(self._feeds):
+            if frozen[k] or self._ramping(feeds) or self._chamber_rate(k) > RATE_EPS_PA_S:
+                continue
+            self._snap(k)
+            frozen[k] = True
+        if not all(frozen):
             return True
-        if self._rate > RATE_EPS_PA_S or self._predicted_rate() > RATE_EPS_PA_S:
-            return True
-        self._snap()
+        self._rate = 0.0
         self._quiet = True
         return False
 
@@ -545,8 +555,8 @@ class PneumaticPlant:
                 return True
         return False
 
-    def _ramping(self) -> bool:
-        for i in range(len(self.channels)):
+    def _ramping(self, channels) -> bool:
+        for i in channels:
             if self._s_in[i] != (1.0 if self._on_in[i] else 0.0):
                 return True
             if self._s_out[i] != (1.0 if self._on_out[i] else 0.0):
@@ -556,48 +566,49 @@ class PneumaticPlant:
     def _valve_open(self, i: int) -> bool:
         return self._s_in[i] > 0.0 or self._s_out[i] > 0.0
 
-    def _predicted_rate(self) -> float:
-        """Largest |dp/dt| (Pa/s) of the present state, evaluated explicitly (for ``active``)."""
+    def _chamber_rate(self, k: int) -> float:
+        """Largest |dp/dt| (Pa/s) in chamber k and its manifolds, evaluated explicitly from the
+        present state (for ``active``)."""
         worst = 0.0
         g = self._g
         R, T, patm = self._R, self._T, self._patm
-        for k, feeds in enumerate(self._feeds):
-            p = self._pc[k]
-            v = self._volume(k)
-            m = self._mc[k]
-            t = p * v / (m * R)
-            phi = 0.0
-            for i in feeds:
-                qin, qout = self.valve_flow_kg_s(i)
-                qt = _tube(self._tc[i], self._pm[i], p)[0]
-                worst = max(worst, abs(qin - qout - qt) / self._cm[i])
-                phi += g * R * (T if qt > 0 else t) * qt
-            kl = self._kleak[k]
-            if kl > 0.0 and p != patm:
-                if p > patm:
-                    ql = _orifice(kl * math.sqrt(T / t), self._bleak[k], p, patm)[0]
-                    phi -= g * R * t * ql
-                else:
-                    ql = _orifice(kl, self._bleak[k], patm, p)[0]
-                    phi += g * R * T * ql
-            ha = self._ha[k]
-            if ha == math.inf:
-                if abs(t - T) > 1e-9 * T:
-                    return math.inf
+        feeds = self._feeds[k]
+        p = self._pc[k]
+        v = self._volume(k)
+        m = self._mc[k]
+        t = p * v / (m * R)
+        phi = 0.0
+        for i in feeds:
+            qin, qout = self.valve_flow_kg_s(i)
+            qt = _tube(self._tc[i], self._pm[i], p)[0]
+            worst = max(worst, abs(qin - qout - qt) / self._cm[i])
+            phi += g * R * (T if qt > 0 else t) * qt
+        kl = self._kleak[k]
+        if kl > 0.0 and p != patm:
+            if p > patm:
+                ql = _orifice(kl * math.sqrt(T / t), self._bleak[k], p, patm)[0]
+                phi -= g * R * t * ql
             else:
-                phi += (g - 1.0) * ha * (T - t)
-            # actuator motion (1e6: 1 um/s counts like 1 Pa/s)
-            vl, e, fp, fl = self._mech(k, p)
-            cd = self._mk[k][4]
-            if self._imp[k]:
-                worst = max(worst, abs(phi) / v)
-            elif self._len[k] >= self._mk[k][2] and e >= 0.0:
-                worst = max(worst, abs(phi) / v)
-            elif cd > 0.0:
-                ldot = e / cd
-                worst = max(worst, abs(phi - g * p * vl * ldot) / v, abs(ldot) * 1e6)
-            else:
-                worst = max(worst, abs(phi) / (v - g * p * vl * fp / fl), abs(e) / fl * 1e6)
+                ql = _orifice(kl, self._bleak[k], patm, p)[0]
+                phi += g * R * T * ql
+        ha = self._ha[k]
+        if ha == math.inf:
+            if abs(t - T) > 1e-9 * T:
+                return math.inf
+        else:
+            phi += (g - 1.0) * ha * (T - t)
+        # actuator motion (1e6: 1 um/s counts like 1 Pa/s)
+        vl, e, fp, fl = self._mech(k, p)
+        cd = self._mk[k][4]
+        if self._imp[k]:
+            worst = max(worst, abs(phi) / v)
+        elif self._len[k] >= self._mk[k][2] and e >= 0.0:
+            worst = max(worst, abs(phi) / v)
+        elif cd > 0.0:
+            ldot = e / cd
+            worst = max(worst, abs(phi - g * p * vl * ldot) / v, abs(ldot) * 1e6)
+        else:
+            worst = max(worst, abs(phi) / (v - g * p * vl * fp / fl), abs(e) / fl * 1e6)
         return worst
 
     def _mech(self, k: int, p: float) -> tuple[float, float, float, float]:
@@ -617,35 +628,34 @@ class PneumaticPlant:
             fl = kb
         return vl, self._load[k] - f, fp, fl
 
-    def _snap(self) -> None:
-        """Put every chamber and its manifolds at equilibrium: manifolds at the chamber pressure,
-        gas at ambient temperature, free actuators at their static length. A chamber whose valves
+    def _snap(self, k: int) -> None:
+        """Put chamber k and its manifolds at equilibrium: manifolds at the chamber pressure,
+        gas at ambient temperature, a free actuator at its static length. A chamber whose valves
         are all shut keeps its total mass (Newton on the isothermal mass balance)."""
         R, T, patm = self._R, self._T, self._patm
-        for k, feeds in enumerate(self._feeds):
-            ch = self.chambers[k]
-            p = self._pc[k]
-            if not any(self._valve_open(i) for i in feeds):
-                mass = self._mc[k] + sum(self._cm[i] * self._pm[i] for i in feeds)
-                cm = sum(self._cm[i] for i in feeds)
-                vt = self._vt[k]
-                for _ in range(60):  # Newton on p (V(p) + vt) / (R T) + cm p = mass
-                    v, s = ch.volume_and_slope(p - patm)
-                    v += vt
-                    f = p * v / (R * T) + cm * p - mass
-                    dp = f / ((v + p * s) / (R * T) + cm)
-                    p -= dp
-                    if abs(dp) < 1e-9:
-                        break
-            if not self._imp[k]:
-                self._len[k] = ch.equilibrium_length_m(p - patm)
-            self._pc[k] = p
-            self._mc[k] = p * self._volume(k) / (R * T)
-            for i in feeds:
-                self._pm[i] = p
-            ch._set_state(p - patm, self._len[k])
+        feeds = self._feeds[k]
+        ch = self.chambers[k]
+        p = self._pc[k]
+        if not any(self._valve_open(i) for i in feeds):
+            mass = self._mc[k] + sum(self._cm[i] * self._pm[i] for i in feeds)
+            cm = sum(self._cm[i] for i in feeds)
+            vt = self._vt[k]
+            for _ in range(60):  # Newton on p (V(p) + vt) / (R T) + cm p = mass
+                v, s = ch.volume_and_slope(p - patm)
+                v += vt
+                f = p * v / (R * T) + cm * p - mass
+                dp = f / ((v + p * s) / (R * T) + cm)
+                p -= dp
+                if abs(dp) < 1e-9:
+                    break
+        if not self._imp[k]:
+            self._len[k] = ch.equilibrium_length_m(p - patm)
+        self._pc[k] = p
+        self._mc[k] = p * self._volume(k) / (R * T)
+        for i in feeds:
+            self._pm[i] = p
+        ch._set_state(p - patm, self._len[k])
         self._update_heat_conductances()
-        self._rate = 0.0
 
     def _update_heat_conductances(self) -> None:
         """h * (pi D L) of every chamber at its present length (the integrator refreshes it whenever
@@ -724,7 +734,8 @@ class PneumaticPlant:
         kleak_l = self._kleak
         sqrt = math.sqrt
         inf = math.inf
-        nch = range(len(feeds_l))
+        frozen = self._frozen
+        nch = [k for k in range(len(feeds_l)) if not frozen[k]]
         rate = 0.0
         moving = False
         for _ in range(n):
