@@ -485,6 +485,11 @@ class PneumaticPlant:
         """A step the caller may take while every valve is closed (only slow relaxation)."""
         return QUIET_SUBSTEP_S
 
+    def settled(self, chamber: int) -> bool:
+        """True while chamber `chamber` sits snapped at equilibrium (as of the last `active()`):
+        the integrator skips it until a command, supply or shape change reaches it."""
+        return self._frozen[chamber]
+
     def flowing(self) -> bool:
         """True while a valve ramps or an open valve carries flow (the last step's view): the
         caller should then look at least every millisecond."""

@@ -499,3 +499,32 @@ def test_constructor_validation():
     pl = plant()
     with pytest.raises(ValueError):
         pl.step(-1e-3)
+
+
+def test_a_settled_chamber_is_frozen_while_another_moves():
+    """Two regulator channels on two chambers: the first settles and is snapped and left alone
+    (bit-identical from step to step) while the second keeps filling; a new command wakes it."""
+    plant = PneumaticPlant([ChannelParams(), ChannelParams()], [McKibben(), McKibben()], [0, 1])
+    plant.command(0, True, False)
+    for _ in range(200):                      # 0.2 s: chamber 0 fills towards the supply
+        plant.step(1e-3)
+    plant.command(0, False, False)
+    for _ in range(3000):                     # 3 s: chamber 0 cools and settles
+        plant.step(1e-3)
+        plant.active()
+    assert plant.settled(0) and plant.settled(1)
+    plant.command(1, True, False)             # chamber 1 starts filling
+    plant.step(1e-3)
+    assert plant.active() and plant.settled(0) and not plant.settled(1)
+    p0 = plant.chamber_pressure_pa(0)
+    p1 = plant.chamber_pressure_pa(1)
+    for _ in range(20):
+        plant.step(1e-3)
+        assert plant.active()
+    assert plant.chamber_pressure_pa(0) == p0          # frozen: not integrated at all
+    assert plant.chamber_pressure_pa(1) > p1 + 10e3    # the other one filled meanwhile
+    plant.command(0, False, True)                      # release chamber 0: it moves again
+    assert not plant.settled(0)
+    for _ in range(20):
+        plant.step(1e-3)
+    assert plant.chamber_pressure_pa(0) < p0 - 10e3
