@@ -364,6 +364,13 @@ class PicRegulator(I2CTarget):
         self.next_sample_ns = t
         self._last_wdt_clear = t - period
 
+    def at_rest(self) -> bool:
+        """True when the last iteration ended at a fixed point: at the same reading, more
+        iterations change neither state nor registers (until a write, a stall or a new reading)."""
+        fp = self._fixed_point
+        return (fp is not None and self._stall_until < self.next_sample_ns
+                and fp[1] == self.state and fp[2] == bytes(self.regs[16:23]))
+
     def _resume_time(self, t: int) -> tuple[int, bool]:
         """When the loop runs again after a stall covering sample time `t`, and whether it is the
         c-2019 watchdog (not cleared for longer than its period) that ends the stall."""

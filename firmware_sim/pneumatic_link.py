@@ -55,12 +55,13 @@ class PneumaticLink:
         self._p = [plant.port_pressure_pa(c) for c in self.channels]
         self._x = [_counts(b, p) for b, p in zip(self.boards, self._p)]   # fractional ADRESH
         self._rate = [0.0] * len(self.boards)   # ADRESH counts per ns over the last tick
+        self._t_board = [sim.now] * len(self.boards)   # how far each board's loop has run
         self._event: Event | None = None
         self._recent_command = 0
         self.ticks = 0
         for i, b in enumerate(self.boards):
             b.on_valves = self._valve_callback(i)
-            b.on_bus = self._on_bus
+            b.on_bus = self._bus_callback(i)
             plant.command(self.channels[i], b.inflate_on, b.release_on)
 
     def start(self) -> None:
@@ -73,32 +74,51 @@ class PneumaticLink:
             self._recent_command = SETTLE_TICKS_AFTER_COMMAND
         return on_valves
 
-    def _on_bus(self, phase: str) -> None:
-        if phase == "sync":
-            self.sync()
-        else:
-            self._plan()
+    def _bus_callback(self, i: int):
+        def on_bus(phase: str) -> None:
+            if phase == "sync":
+                self.sync(force=i)
+            else:
+                self._plan()
+        return on_bus
 
     # --- advancing --------------------------------------------------------------------------
-    def sync(self) -> None:
-        """Advance plant and boards from the last tick to now."""
+    def sync(self, force: int | None = None) -> None:
+        """Advance plant and boards from the last tick to now. A board whose pressure has not
+        moved and whose loop sits at a fixed point is left behind (its iterations would change
+        nothing) and caught up at constant pressure when it next matters; `force` names a board
+        that must be brought up to now (it is on the bus)."""
         now = self.sim.now
-        if now <= self.t:
-            return
-        t0, dt = self.t, now - self.t
-        self.plant.step(dt / S)
-        self.t = now
-        self.ticks += 1
-        for i, b in enumerate(self.boards):
-            p0, p1 = self._p[i], self.plant.port_pressure_pa(self.channels[i])
-            if p1 != p0:
-                self._p[i] = p1
-                x1 = _counts(b, p1)
-                self._rate[i] = (x1 - self._x[i]) / dt
-                self._x[i] = x1
-            else:
-                self._rate[i] = 0.0
-            b.advance(now, t0, p0, p1)
+        if now > self.t:
+            t0, dt = self.t, now - self.t
+            self.plant.step(dt / S)
+            self.t = now
+            self.ticks += 1
+            for i, b in enumerate(self.boards):
+                p0, p1 = self._p[i], self.plant.port_pressure_pa(self.channels[i])
+                if p1 == p0 and i != force and b.at_rest():
+                    self._rate[i] = 0.0
+                    continue
+                self._catch_up(i, t0)          # at p0, where it was left
+                if p1 != p0:
+                    self._p[i] = p1
+                    x1 = _counts(b, p1)
+                    self._rate[i] = (x1 - self._x[i]) / dt
+                    self._x[i] = x1
+                else:
+                    self._rate[i] = 0.0
+                b.advance(now, t0, p0, p1)
+                self._t_board[i] = now
+        if force is not None and self._t_board[force] < now:
+            self._catch_up(force, now)
+
+    def _catch_up(self, i: int, t_ns: int) -> None:
+        """Run a board left behind up to `t_ns` at the pressure it was left at (a board is only
+        left behind while its pressure stays put)."""
+        if self._t_board[i] < t_ns:
+            p = self._p[i]
+            self.boards[i].advance(t_ns, self._t_board[i], p, p)
+            self._t_board[i] = t_ns
 
     def _tick(self) -> None:
         self._event = None
@@ -120,6 +140,8 @@ class PneumaticLink:
         moving = self.plant.active()
         best: int | None = None
         for i, b in enumerate(self.boards):
+            if self._t_board[i] < now and b.stall_end_ns(now) is None:
+                continue                     # left behind at a fixed point: nothing to plan
             stall_end = b.stall_end_ns(now)
             if stall_end is not None:
                 need = max(stall_end - now, 1)
