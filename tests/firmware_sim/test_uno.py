@@ -29,6 +29,17 @@ def rig(sketch_class):
     return sim, bus, uno, out
 
 
+class Echo(Sketch):
+    """Echoes every byte it receives at 57600 baud."""
+
+    def setup(self):
+        self.Serial.begin(57600)
+
+    def loop(self):
+        while self.Serial.available():
+            self.Serial.write(self.Serial.read())
+
+
 def text(out):
     return b"".join(d for _, d in out)
 
@@ -51,13 +62,6 @@ def test_millis_follows_timer0_overflows():
 
 
 def test_serial_echo_costs_baud_time_and_keeps_order():
-    class Echo(Sketch):
-        def setup(self):
-            self.Serial.begin(57600)
-
-        def loop(self):
-            while self.Serial.available():
-                self.Serial.write(self.Serial.read())
     sim, _, uno, out = rig(Echo)
     uno.power_on()
     sim.run(until=1 * MS)
@@ -107,13 +111,6 @@ def test_tx_blocks_when_ring_full():
 
 
 def test_bootloader_swallows_early_bytes_after_dtr_reset():
-    class Echo(Sketch):
-        def setup(self):
-            self.Serial.begin(57600)
-
-        def loop(self):
-            while self.Serial.available():
-                self.Serial.write(self.Serial.read())
     sim, _, uno, out = rig(Echo)
     uno.power_on()
     sim.run(until=10 * MS)
