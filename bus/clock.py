@@ -105,7 +105,6 @@ class Simulator:
         self.now = 0
         self._heap: list[tuple[int, int, int, Event]] = []
         self._seq = itertools.count()
-        self._depth = 0
 
     # --- scheduling -------------------------------------------------------------------------
     def call_at(self, time_ns: int, callback: Callable[..., Any], *args: Any, priority: int = 0) -> Event:
@@ -143,33 +142,29 @@ class Simulator:
         heap = self._heap
         pop = heapq.heappop
         paced = self.paced
-        self._depth += 1
-        try:
-            while True:
-                if stop is not None and stop():
-                    return True
-                while heap and heap[0][3].cancelled:   # peek(), inlined: this loop is the hot path
-                    pop(heap)
-                t = heap[0][0] if heap else None
-                if t is None or (until is not None and t > until):
-                    if until is None:
-                        return False
-                    # nothing due before `until`: wait for it (real time), unless posted work
-                    # arrives first and may have scheduled something earlier: then look again
-                    if paced and not self._wait_for(until):
-                        continue
-                    if until > self.now:
-                        self.now = until
+        while True:
+            if stop is not None and stop():
+                return True
+            while heap and heap[0][3].cancelled:   # peek(), inlined: this loop is the hot path
+                pop(heap)
+            if not heap or (until is not None and heap[0][0] > until):
+                if until is None:
                     return False
-                if paced and not self._wait_for(t):
+                # nothing due before `until`: wait for it (real time), unless posted work
+                # arrives first and may have scheduled something earlier: then look again
+                if paced and not self._wait_for(until):
                     continue
-                ev = pop(heap)[3]
-                if ev.cancelled:
+                if until > self.now:
+                    self.now = until
+                return False
+            if paced:
+                if not self._wait_for(heap[0][0]):
                     continue
-                self.now = ev.time
-                ev.callback(*ev.args)
-        finally:
-            self._depth -= 1
+                if heap[0][3].cancelled:        # posted work (while waiting) cancelled it
+                    continue
+            ev = pop(heap)[3]
+            self.now = ev.time
+            ev.callback(*ev.args)
 
     def _wait_for(self, t: int) -> bool:
         """Fast mode never waits. Real time waits for `t`'s deadline; False means 'look again'."""

@@ -60,12 +60,14 @@ class UartLine:
     def send(self, data: bytes | bytearray | list[int], at_ns: int | None = None) -> int:
         """Queue bytes starting no earlier than `at_ns` (default now); returns when the last ends."""
         t = max(self.sim.now if at_ns is None else at_ns, self._busy_until)
+        byte_ns, sink, tap = self.byte_ns, self.sink, self.tap
+        append = self._queue.append
         for b in data:
-            t += self.byte_ns
-            ev = None if self.sink is None else self.sim.call_at(t, self._deliver)
-            self._queue.append((t, b & 0xFF, ev))
-            if self.tap is not None:
-                self.tap(t, b & 0xFF)
+            t += byte_ns
+            b &= 0xFF
+            append((t, b, None if sink is None else self.sim.call_at(t, self._deliver)))
+            if tap is not None:
+                tap(t, b)
         self._busy_until = t
         if self.on_send is not None:
             self.on_send()
@@ -86,10 +88,13 @@ class UartLine:
 
     def take(self, until_ns: int) -> bytes:
         """Collected line: the bytes whose stop bit ended by `until_ns`, oldest first."""
-        out = bytearray()
         q = self._queue
+        if not q or q[0][0] > until_ns:
+            return b""
+        out = bytearray()
+        pop = q.popleft
         while q and q[0][0] <= until_ns:
-            out.append(q.popleft()[1])
+            out.append(pop()[1])
         return bytes(out)
 
     def flush(self) -> None:

@@ -48,6 +48,7 @@ reset by opening the port (a TCP bridge to a running emulator) answer the query.
 
 from __future__ import annotations
 
+import re
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -547,6 +548,10 @@ def _decode_sysex(command: int, data: bytes, raw: bytes) -> Message:
 # the parser
 
 
+#: any status byte (bit 7 set): what ends the data bytes of a sysex frame
+_STATUS_BYTE = re.compile(rb"[\x80-\xff]")
+
+
 class FirmataParser:
     """Incremental parser: feed it any bytes, get back only complete, well-formed messages.
 
@@ -618,9 +623,22 @@ class FirmataParser:
 
     def feed(self, data: bytes | bytearray | Iterable[int]) -> list[Message]:
         out: list[Message] = []
-        for b in bytes(data):
+        data = bytes(data)
+        i, n = 0, len(data)
+        while i < n:
             if self._in_sysex:
+                # a frame's data bytes run up to the next status byte: take them as one slice
+                # (the I2C replies of a stream are mostly such runs)
+                m = _STATUS_BYTE.search(data, i)
+                j = n if m is None else m.start()
+                if j > i:
+                    self._sysex_data(data[i:j], out)
+                    i = j
+                    if i == n:
+                        break
+                b = data[i]
                 if b == END_SYSEX:
+                    i += 1
                     if self._skipping_sysex:
                         self.discarded += 1
                     elif not self._buf:
@@ -630,24 +648,14 @@ class FirmataParser:
                         out.append(_decode_sysex(self._buf[0], bytes(self._buf[1:]), raw))
                     self.reset()
                     continue
-                if b < 0x80:
-                    if self._skipping_sysex:
-                        self.discarded += 1
-                    elif len(self._buf) >= self.max_sysex:
-                        out.append(Malformed(self._buf[0], f"sysex frame longer than {self.max_sysex} bytes",
-                                             bytes((START_SYSEX,)) + bytes(self._buf[:64])))
-                        self.discarded += len(self._buf) + 2
-                        self._buf.clear()
-                        self._skipping_sysex = True
-                    else:
-                        self._buf.append(b)
-                    continue
                 # a status byte inside a sysex frame: the frame is lost, the byte starts anew
                 if not self._skipping_sysex:
                     command = self._buf[0] if self._buf else None
                     out.append(Malformed(command, f"sysex frame interrupted by 0x{b:02X}",
                                          bytes((START_SYSEX,)) + bytes(self._buf)))
                 self.reset()
+            b = data[i]
+            i += 1
             if b >= 0x80:
                 if self._status is not None:  # a message cut short
                     self.discarded += 1 + len(self._buf)
@@ -674,6 +682,24 @@ class FirmataParser:
                 self._status = None
                 self._buf.clear()
         return out
+
+    def _sysex_data(self, run: bytes, out: list[Message]) -> None:
+        """Data bytes inside a sysex frame: stored up to `max_sysex`; the byte that finds the
+        frame full reports it as Malformed and the rest of the frame is skipped."""
+        if self._skipping_sysex:
+            self.discarded += len(run)
+            return
+        buf = self._buf
+        room = self.max_sysex - len(buf)
+        if len(run) <= room:
+            buf += run
+            return
+        buf += run[:room]
+        out.append(Malformed(buf[0], f"sysex frame longer than {self.max_sysex} bytes",
+                             bytes((START_SYSEX,)) + bytes(buf[:64])))
+        self.discarded += len(buf) + 2 + (len(run) - room - 1)
+        buf.clear()
+        self._skipping_sysex = True
 
 
 def parse(data: bytes, *, from_host: bool = False) -> list[Message]:

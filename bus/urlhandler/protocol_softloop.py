@@ -274,11 +274,12 @@ class Serial(SerialBase):
                     f"{self._port}: read() with timeout=None cannot return: {len(rx)} of {size} "
                     "bytes have arrived and nothing is scheduled in the rig (the board waits for "
                     "input); set a timeout or write first")
-            have = len(rx)
+            # enough bytes, or with an inter-byte timeout any new byte (rx only grows meanwhile)
+            want = size if ibt is None else min(size, len(rx) + 1)
+            inbox = self._inbox
 
             def stop() -> bool:
-                return (len(rx) >= size or (ibt is not None and len(rx) != have)
-                        or bool(self._inbox) or self._cancel_read or not self.is_open)
+                return len(rx) >= want or bool(inbox) or self._cancel_read or not self.is_open
 
             sim.run(until=limit, stop=stop)
             self._drain_inbox()

@@ -329,12 +329,15 @@ class Uno:
             # change in what this one read
             self._sleeping = True
             self._pass_len = max(self.t - self._pass_start, 1)
-            if self._millis_hint is not None and self._millis_wake is not None:
-                self._millis_wake = self._millis_hint_delay()
-            delays = [d for d in (self._millis_wake, self._micros_wake) if d is not None]
-            if not delays:
+            delay = self._millis_wake
+            if delay is not None and self._millis_hint is not None:
+                delay = self._millis_wake = self._millis_hint_delay()
+            micros = self._micros_wake
+            if micros is not None and (delay is None or micros < delay):
+                delay = micros
+            if delay is None:
                 return                # nothing this pass read can change on its own: wait for wake()
-            when = self._pass_start + -(-min(delays) // self._pass_len) * self._pass_len
+            when = self._pass_start + -(-delay // self._pass_len) * self._pass_len
         else:
             when = self.t
         # another CPU's catch-up (a second Uno on the scheduler) may have carried `now` past

@@ -111,7 +111,7 @@ class TwoWire:
 
     def endTransmission(self, send_stop: bool = True) -> int:
         self._transmitting = False
-        status = self._transfer(lambda: self._write_bytes(self._tx), send_stop)
+        status = self._transfer(self._tx_addr, self._tx, None, send_stop)
         self._tx = []
         return status
 
@@ -122,7 +122,7 @@ class TwoWire:
         if quantity == 0:
             return 0
         got: list[int] = []
-        self._transfer(lambda: self._read_bytes(int(address) & 0x7F, quantity, got), send_stop)
+        self._transfer(int(address) & 0x7F, got, quantity, send_stop)
         self._rx = got
         return len(got)
 
@@ -140,7 +140,9 @@ class TwoWire:
         return self._rx[self._rx_index] if self._rx_index < len(self._rx) else -1
 
     # --- internals --------------------------------------------------------------------------
-    def _transfer(self, body, send_stop: bool) -> int:
+    def _transfer(self, address: int, data: list[int], quantity: int | None, send_stop: bool) -> int:
+        """One master transaction: write `data`, or (`quantity` given) read that many bytes
+        into `data`."""
         uno = self.uno
         uno.output()
         uno.charge(TWI_CALL_NS)
@@ -151,7 +153,10 @@ class TwoWire:
         if bus.clock_hz != self._scl[1]:          # (another master may share the bus)
             bus.clock_hz = self._scl[1]
         cost = bus.start()
-        status, body_cost = body()
+        if quantity is None:
+            status, body_cost = self._write_bytes(address, data)
+        else:
+            status, body_cost = self._read_bytes(address, quantity, data)
         cost += body_cost
         if send_stop or status != 0:   # the core's TWI ISR sends STOP on any NACK
             cost += bus.stop()
@@ -161,8 +166,8 @@ class TwoWire:
         uno.charge(cost)
         return status
 
-    def _write_bytes(self, data: list[int]) -> tuple[int, int]:
-        ack, cost = self.bus.address(self._tx_addr, read=False)
+    def _write_bytes(self, address: int, data: list[int]) -> tuple[int, int]:
+        ack, cost = self.bus.address(address, read=False)
         if not ack:
             return 2, cost
         for b in data:

@@ -972,10 +972,13 @@ class StandardFirmata(Sketch):
             # the pass changed the sketch's state: the next pass is not identical to this one
             # even when nothing was reported, so the runtime must not skip it (uno.py)
             self.state_changed()
-            for pin, analogPin in _ANALOG_PINS:   # for (pin = 0; pin < TOTAL_PINS; pin++) if (IS_PIN_ANALOG(pin) …
-                if self.Firmata.getPinMode(pin) == PIN_MODE_ANALOG:
-                    if self.analogInputsToReport & (1 << analogPin):
-                        self.Firmata.sendAnalog(analogPin, self.analogRead(analogPin))
+            # for (pin = 0; pin < TOTAL_PINS; pin++) if (IS_PIN_ANALOG(pin) …; the scan only reads
+            # the pin tables, so with no analog input reporting it is skipped as a whole
+            if self.analogInputsToReport:
+                for pin, analogPin in _ANALOG_PINS:
+                    if self.Firmata.getPinMode(pin) == PIN_MODE_ANALOG:
+                        if self.analogInputsToReport & (1 << analogPin):
+                            self.Firmata.sendAnalog(analogPin, self.analogRead(analogPin))
             if self.queryIndex > -1:
                 for i in range(self.queryIndex + 1):
                     q = self.query[i]
