@@ -65,14 +65,18 @@ class AsdxSensor:
             room = (self.part.teb_fraction - SPAN_ERROR_FRACTION) * span
             self.offset_pa, self.span_error = float(rng.uniform(-room, room)), float(span_err)
         self._gain = 0.8 * supply_v / span * (1.0 + self.span_error)
+        # the transfer function's other constants, fixed with the part (output_v runs per sample)
+        self._p_min = self.part.p_min_pa
+        self._v_zero = 0.1 * supply_v
+        self._v_lo, self._v_hi = OUTPUT_MIN_FRACTION * supply_v, OUTPUT_MAX_FRACTION * supply_v
         self.pressure_pa = 0.0
 
     def output_v(self, pressure_pa: float | None = None) -> float:
         p = self.pressure_pa if pressure_pa is None else pressure_pa
-        v = self._gain * (p + self.offset_pa - self.part.p_min_pa) + 0.1 * self.supply_v
-        lo, hi = OUTPUT_MIN_FRACTION * self.supply_v, OUTPUT_MAX_FRACTION * self.supply_v
+        v = self._gain * (p + self.offset_pa - self._p_min) + self._v_zero
+        lo, hi = self._v_lo, self._v_hi
         return lo if v < lo else hi if v > hi else v
 
     def pressure_for_output_pa(self, volts: float) -> float:
         """The inverse transfer of this very part (for instruments and tests, not for host code)."""
-        return (volts - 0.1 * self.supply_v) / self._gain + self.part.p_min_pa - self.offset_pa
+        return (volts - self._v_zero) / self._gain + self._p_min - self.offset_pa

@@ -359,48 +359,35 @@ class PicRegulator(I2CTarget):
             return adc_code(output_v(p1_pa if span <= 0 else
                                      p0_pa + dp * (t_first + i * period - t0_ns) / span))
 
+        # The pressure moves monotonically, so the readings do, and the readings at which the state
+        # persists form one interval (`stay_range`): a run of samples inside it only rewrites
+        # ADRESH/ADRESL, so of such a run only the last sample need be iterated. The first sample
+        # that leaves the interval (found by bisection) is iterated, and the rule applies afresh.
         i = 0
-        while True:
-            self.sample_ns = t_first + i * period
-            code = code_at(i)
-            before = (self.state, bytes(self.regs[16:23]))
-            self.iterate(code)
-            after = (self.state, bytes(self.regs[16:23]))
-            if code == code_end and after == before:
-                # the reading has stopped moving and another iteration at it leaves the state
-                # where it is: the rest of the interval cannot change anything
-                self._fixed_point = (code, *after)
-                break
-            if i == n_last:
-                break
-            # The pressure moves monotonically, so the readings do, and the readings at which the
-            # state persists form one interval (`stay_range`): the samples until the first that
-            # leaves it only rewrite ADRESH/ADRESL. Find that sample by bisection.
+        while i <= n_last:
             lo_code, hi_code = self.stay_range()
             lo_code, hi_code = 4 * lo_code, 4 * hi_code + 3
-            c = code_at(i + 1)
-            if not lo_code <= c <= hi_code:
-                i += 1                               # a second step at (nearly) the same reading
-                continue
-            lo, hi = i + 1, n_last + 1              # the state persists at lo, leaves it at hi
-            while hi - lo > 1:
-                mid = (lo + hi) // 2
-                c = code_at(mid)
-                if lo_code <= c <= hi_code:
-                    lo = mid
-                else:
-                    hi = mid
-            if hi <= n_last:
-                i = hi                               # the next switching sample: iterate it
-                continue
-            # no more switching: only the last sample's reading stays in the registers, and
-            # when that is the final reading, iterating at it again changes nothing
-            last = code_at(n_last)
-            self.sample_ns = t_first + n_last * period
-            self.iterate(last)
-            if last == code_end:
-                self._fixed_point = (last, self.state, bytes(self.regs[16:23]))
-            break
+            c = code_at(i)
+            if lo_code <= c <= hi_code:
+                last = c if i == n_last else code_at(n_last)
+                if lo_code <= last <= hi_code:
+                    # no more switching: iterating at the final reading again changes nothing
+                    self.sample_ns = t_first + n_last * period
+                    self.iterate(last)
+                    if last == code_end:
+                        self._fixed_point = (last, self.state, bytes(self.regs[16:23]))
+                    break
+                lo, hi = i, n_last                  # the state persists at lo, leaves it at hi
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    if lo_code <= code_at(mid) <= hi_code:
+                        lo = mid
+                    else:
+                        hi = mid
+                i, c = hi, code_at(hi)
+            self.sample_ns = t_first + i * period   # a switching sample
+            self.iterate(c)
+            i += 1
         t = t_first + (n_last + 1) * period
         self.next_sample_ns = t
         self._last_wdt_clear = t - period

@@ -737,38 +737,49 @@ class PneumaticPlant:
         imp_l = self._imp
         load_l = self._load
         kleak_l = self._kleak
+        bleak_l = self._bleak
         sqrt = math.sqrt
         inf = math.inf
         frozen = self._frozen
-        nch = [k for k in range(len(feeds_l)) if not frozen[k]]
-        rate = 0.0
+        rate = 0.0  # largest |dp| of the last substep
         moving = False
-        for _ in range(n):
-            moving = False
-            rate = 0.0
-            for k in nch:
-                feeds = feeds_l[k]
-                p = pc_l[k]
-                m = mc_l[k]
-                length = len_l[k]
-                a_k, c_k, l0, kb, cd, vdead, bthr, turns, hwall = mk_l[k]
+        # a chamber and its manifolds are independent of the other chambers: each runs its n
+        # substeps in turn, on locals
+        for k in range(len(feeds_l)):
+            if frozen[k]:
+                continue
+            feeds = feeds_l[k]
+            single = len(feeds) == 1
+            a_k, c_k, l0, kb, cd, vdead, bthr, turns, hwall = mk_l[k]
+            imposed = imp_l[k]
+            load = load_l[k]
+            kl_leak = kleak_l[k]
+            b_leak = bleak_l[k]
+            p = pc_l[k]
+            m = mc_l[k]
+            length = len_l[k]
+            ha = ha_l[k]
+            ha_at = ha_len[k]
+            for _ in range(n):
+                mv = False
+                rk = 0.0
                 x = length / l0
                 x2 = x * x
                 v = a_k * l0 * x * (1.0 - c_k * x2) + vdead
                 tk = p * v / (m * R)
                 # ---- actuator: dL = lam0 - lam1 dp  (linearly implicit c_d dL/dt = load - F_net)
-                if imp_l[k]:
+                if imposed:
                     vl = lam0 = lam1 = 0.0
                 else:
                     vl = a_k * (1.0 - 3.0 * c_k * x2)
                     pg = p - patm
                     if pg > 0.0:
                         fp = a_k * (3.0 * c_k * x2 - 1.0)
-                        e = load_l[k] - pg * fp + kb * (l0 - length)
+                        e = load - pg * fp + kb * (l0 - length)
                         fl = pg * a_k * 6.0 * c_k * x / l0 + kb
                     else:
                         fp = 0.0
-                        e = load_l[k] + kb * (l0 - length)
+                        e = load + kb * (l0 - length)
                         fl = kb
                     if length >= l0 and e >= 0.0:
                         lam0 = l0 - length
@@ -782,7 +793,6 @@ class PneumaticPlant:
                 sja = 0.0
                 sjb = 0.0
                 qsum = 0.0  # explicit net mass flow into the chamber
-                single = len(feeds) == 1
                 if not single:
                     lin = []
                 for i in feeds:
@@ -797,7 +807,7 @@ class PneumaticPlant:
                     if on_in[i]:
                         # an open valve across which the pressures have equalised is quiet
                         if s0 < 1.0 or abs(ps_l[i] - pmi) > OPEN_VALVE_QUIET_DP_PA:
-                            moving = True
+                            mv = True
                         if s0 < 1.0:
                             t_full = (1.0 - s0) / r_in
                             if h <= t_full:
@@ -810,7 +820,7 @@ class PneumaticPlant:
                         else:
                             sa = 1.0
                     elif s0 > 0.0:
-                        moving = True
+                        mv = True
                         t_zero = s0 / f_in
                         if h <= t_zero:
                             s1 = s0 - f_in * h
@@ -848,7 +858,7 @@ class PneumaticPlant:
                     s0 = s_out[i]
                     if on_out[i]:
                         if s0 < 1.0 or abs(pmi - patm) > OPEN_VALVE_QUIET_DP_PA:
-                            moving = True
+                            mv = True
                         if s0 < 1.0:
                             t_full = (1.0 - s0) / r_out
                             if h <= t_full:
@@ -861,7 +871,7 @@ class PneumaticPlant:
                         else:
                             sa = 1.0
                     elif s0 > 0.0:
-                        moving = True
+                        mv = True
                         t_zero = s0 / f_out
                         if h <= t_zero:
                             s1 = s0 - f_out * h
@@ -934,13 +944,13 @@ class PneumaticPlant:
                 # ---- leak orifice to atmosphere
                 ql = 0.0
                 dql = 0.0
-                kl = kleak_l[k]
+                kl = kl_leak
                 if kl > 0.0 and p != patm:
                     if p > patm:
-                        ql, dql, _ = _orifice(kl * sqrt(T / tk), self._bleak[k], p, patm)
+                        ql, dql, _ = _orifice(kl * sqrt(T / tk), b_leak, p, patm)
                         w = gR * tk
                     else:
-                        ql, _, dqd = _orifice(kl, self._bleak[k], patm, p)
+                        ql, _, dqd = _orifice(kl, b_leak, patm, p)
                         ql = -ql
                         dql = -dqd
                         w = gR * T
@@ -948,12 +958,11 @@ class PneumaticPlant:
                     jc -= w * dql
                     qsum -= ql
                 # ---- wall heat and the chamber solve
-                if ha_len[k] != length and hwall != inf:
-                    if abs(ha_len[k] - length) > 1e-4:
+                if ha_at != length and hwall != inf:
+                    if abs(ha_at - length) > 1e-4:
                         dw = bthr * sqrt(1.0 - (length / bthr) ** 2) / (math.pi * turns)
-                        ha_l[k] = hwall * math.pi * dw * length
-                        ha_len[k] = length
-                ha = ha_l[k]
+                        ha = hwall * math.pi * dw * length
+                        ha_at = length
                 pvl = p * vl
                 if ha == inf:
                     # isothermal: d(pV) / (R T) = residual + h * (linearised net inflow)
@@ -984,8 +993,8 @@ class PneumaticPlant:
                     vented[i] += h * (qout - aout * dpm)
                     if dpm < 0.0:
                         dpm = -dpm
-                    if dpm > rate:
-                        rate = dpm
+                    if dpm > rk:
+                        rk = dpm
                 else:
                     for i, al, be, q, gg, q_in, a_in, q_out, a_out in lin:
                         dpm = al + be * dpc
@@ -995,16 +1004,26 @@ class PneumaticPlant:
                         vented[i] += h * (q_out - a_out * dpm)
                         if dpm < 0.0:
                             dpm = -dpm
-                        if dpm > rate:
-                            rate = dpm
-                pc_l[k] = p + dpc
-                mc_l[k] = m + h * dm
+                        if dpm > rk:
+                            rk = dpm
+                p += dpc
+                m += h * dm
                 length += lam0 - lam1 * dpc
-                len_l[k] = l0 if length > l0 else length
+                if length > l0:
+                    length = l0
                 if dpc < 0.0:
                     dpc = -dpc
-                if dpc > rate:
-                    rate = dpc
+                if dpc > rk:
+                    rk = dpc
+            pc_l[k] = p
+            mc_l[k] = m
+            len_l[k] = length
+            ha_l[k] = ha
+            ha_len[k] = ha_at
+            if mv:
+                moving = True
+            if rk > rate:
+                rate = rk
         self._moving = moving
         self._rate = rate / h
 
