@@ -165,7 +165,8 @@ class PicRegulator(I2CTarget):
         self.stretch_ns = self.profile.stretch_ns
         self.sensor = AsdxSensor(sensor_part, rng=rng)
         self.on_valves = None  # callback(release_on, inflate_on), set by the wiring
-        self.on_bus = None     # callback("sync" | "stored"), set by the wiring: catch up, re-plan
+        self.on_bus = None     # callback("read" | "sync" | "stored"), set by the wiring: catch up
+                               # for a read, catch up before a change, re-plan after one
         self.resets = 0
         self._stall_until = -1
         self._boot(0)
@@ -213,7 +214,7 @@ class PicRegulator(I2CTarget):
     def on_start(self, read: bool) -> None:
         # a read returns the latest sample: the wiring brings the loop up to this instant first
         if read and self.on_bus is not None:
-            self.on_bus("sync")
+            self.on_bus("read")
         self._first_byte = not read
         self._stored = False
         self._warned_past_end = False

@@ -12,9 +12,11 @@ plant (`plants/pneumatics.py`). The plant and the boards advance together in tic
   sample where its quantised reading crosses, as the firmware does, without a Python call per
   sample elsewhere. Within a tick each board samples the pressure interpolated linearly between the
   tick's ends.
-- A read from a board, or a write that stores into its register array, first brings plant and
-  boards up to that instant (so a pressure read returns the firmware's latest sample, and samples
-  before a write still see the old values); a completed write re-plans the next tick.
+- A read from a board first brings plant and boards up to that instant, so a pressure read
+  returns the firmware's latest sample; a board left behind at a fixed point (its pressure has not
+  moved) stays behind, as its registers already hold what its latest sample would write. A write
+  that stores into a board's register array brings that board up to the instant too (the samples
+  before the write still see the old values); a completed write re-plans the next tick.
 
 `tests/firmware_sim/test_pneumatic_link.py` compares this with a sample-by-sample loop.
 """
@@ -76,7 +78,9 @@ class PneumaticLink:
 
     def _bus_callback(self, i: int):
         def on_bus(phase: str) -> None:
-            if phase == "sync":
+            if phase == "read":
+                self.sync()
+            elif phase == "sync":
                 self.sync(force=i)
             else:
                 self._plan()
@@ -87,7 +91,7 @@ class PneumaticLink:
         """Advance plant and boards from the last tick to now. A board whose pressure has not
         moved and whose loop sits at a fixed point is left behind (its iterations would change
         nothing) and caught up at constant pressure when it next matters; `force` names a board
-        that must be brought up to now (it is on the bus)."""
+        that must be brought up to now (its registers are about to change)."""
         now = self.sim.now
         if now > self.t:
             t0, dt = self.t, now - self.t
