@@ -110,6 +110,10 @@ models (Simscape 'Orifice ISO 6358 (G)', Modelica) use 0.995-0.999."""
 RATE_EPS_PA_S = 1.0
 """``active()`` is False once every node's pressure rate is below this (Pa/s)."""
 
+RATE_SKIP_FACTOR = 10.0
+"""``active()`` evaluates a chamber's rates explicitly only once its last substep moved it slower
+than this many times ``RATE_EPS_PA_S``."""
+
 
 @dataclass(frozen=True)
 class Gas:
@@ -393,7 +397,7 @@ class PneumaticPlant:
             self._mc[k] = self._patm * self._volume(k) / (self._R * self._T)
             c._set_state(0.0, self._len[k])
         self._update_heat_conductances()
-        self._rate = 0.0  # largest |dp/dt| of the last substep (Pa/s)
+        self._rate = [0.0] * nc  # largest |dp/dt| (Pa/s) of each chamber's last substep
         self._quiet = False  # True after active() found equilibrium and snapped the state
         self._frozen = [False] * nc  # chambers snapped at equilibrium, skipped by the integrator
         self._moving = False  # some valve open or ramping
@@ -543,14 +547,17 @@ class PneumaticPlant:
         # chambers settle one by one: a settled chamber is snapped and skipped by the integrator
         # until one of its inputs changes, so quiet chambers cost nothing while others move
         frozen = self._frozen
+        # (the last substep's implicit rate estimates the rate at the present state: when that is
+        # well above the threshold, the explicit evaluation is not needed to say the chamber moves)
+        rate = self._rate
         for k, feeds in enumerate(self._feeds):
-            if frozen[k] or self._ramping(feeds) or self._chamber_rate(k) > RATE_EPS_PA_S:
+            if (frozen[k] or self._ramping(feeds) or rate[k] > RATE_SKIP_FACTOR * RATE_EPS_PA_S
+                    or self._chamber_rate(k) > RATE_EPS_PA_S):
                 continue
             self._snap(k)
             frozen[k] = True
         if not all(frozen):
             return True
-        self._rate = 0.0
         self._quiet = True
         return False
 
@@ -741,7 +748,7 @@ class PneumaticPlant:
         sqrt = math.sqrt
         inf = math.inf
         frozen = self._frozen
-        rate = 0.0  # largest |dp| of the last substep
+        rate_l = self._rate
         moving = False
         # a chamber and its manifolds are independent of the other chambers: each runs its n
         # substeps in turn, on locals
@@ -1022,10 +1029,8 @@ class PneumaticPlant:
             ha_len[k] = ha_at
             if mv:
                 moving = True
-            if rk > rate:
-                rate = rk
+            rate_l[k] = rk / h
         self._moving = moving
-        self._rate = rate / h
 
 
 def _laminar_factor(b: float) -> float:
