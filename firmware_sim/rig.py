@@ -14,7 +14,8 @@ Built-in rigs ship in `firmware_sim/rigs/` and are named without the suffix (`re
 
 Overrides (`softloop-emu RIG --set KEY=VALUE`, `softloop://RIG?KEY=VALUE`) name a parameter:
 `seed`; `TABLE.FIELD` (`bus.clock_hz`, `uno.sketch`); `KIND.FIELD` for every device of a kind
-(`regulator.profile=c-2019`); or `DEVICE.FIELD` for one device by name (`reg38.supply_kpa=150`).
+(`regulator.profile=c-2019`); `DEVICE.FIELD` for one device by name (`reg38.supply_kpa=150`); or a
+bare `FIELD` that only one table or device kind of the rig has (`material=smoothsil935`).
 Values are parsed as the type the field already has.
 
 Errors are `RigError`s with one line: `FILE:LINE: message` where the line is known.
@@ -237,7 +238,15 @@ def _apply_overrides(cfg: dict, overrides: dict[str, str]) -> None:
             continue
         head, _, fname = key.partition(".")
         if not fname:
-            raise RigError(f"--set {key}: name a parameter as TABLE.FIELD, KIND.FIELD or DEVICE.FIELD")
+            # a bare FIELD names the field of the one table or device kind of this rig that has it
+            # (`softloop://skin-1seg?material=smoothsil935`)
+            owners = [t for t, fields in TABLES.items() if key in fields]
+            owners += [k for k, fields in DEVICES.items() if key in fields and key != "name" and cfg[k]]
+            if len(owners) != 1:
+                hint = (f"it is a field of {' and '.join(owners)}: say which" if owners else
+                        "name a parameter as TABLE.FIELD, KIND.FIELD or DEVICE.FIELD")
+                raise RigError(f"--set {key}: {hint}")
+            head, fname = owners[0], key
         if head in TABLES:
             if fname not in TABLES[head]:
                 raise RigError(f"--set {key}: [{head}] has no field {fname!r}")

@@ -70,9 +70,20 @@ def test_overrides_by_table_kind_and_device(tmp_path):
     for bad, msg in [({"nope.x": "1"}, "no table, device kind or device named 'nope'"),
                      ({"a.colour": "1"}, "no settable field 'colour'"),
                      ({"b.address": "forty"}, "not a int"),
-                     ({"clock_hz": "1"}, "TABLE.FIELD")]:
+                     ({"colour": "1"}, "TABLE.FIELD")]:
         with pytest.raises(RigError, match=msg):
             build_rig(path, bad)
+
+
+def test_a_bare_field_names_the_one_table_or_kind_that_has_it(tmp_path):
+    path = write(tmp_path, GOOD)
+    rig = build_rig(path, {"supply_kpa": "150", "clock_hz": "400000"})
+    assert [r["supply_kpa"] for r in rig.config["regulator"]] == [150.0, 150.0]
+    assert rig.bus.clock_hz == 400000
+    # `address` belongs to regulators and converters alike once the rig has both
+    both = GOOD + '\n[[ads1115]]\nname = "adc"\naddress = 72\n'
+    with pytest.raises(RigError, match="field of regulator and ads1115: say which"):
+        build_rig(write(tmp_path, both), {"address": "9"})
 
 
 @pytest.mark.parametrize("text, line, msg", [
