@@ -72,12 +72,27 @@ def test_open_loop_ramp_tracks_worse_than_the_step(bench):
 
 
 #: thesis results the emulated beams do not reproduce yet (issue 4, see its notes): kept as strict
-#: expected failures, so they turn into errors the day the plant reproduces them
+#: expected failures, so they turn into errors the day the plant reproduces them.
+#: Mechanism (measured, both beams): kp = 15-20 PWM/deg against the driver's 0-36 PWM span to 0.7 A
+#: makes the coil current all-or-nothing within 1.8-2.4 deg of the target: a relay. The approach
+#: overshoots the host's target by ~0.7 deg (frame period + ~40 ms gauge age), the current is cut,
+#: the coil crosses the 26 K gap between its heating and cooling branches in ~1 s at 0 A, then forms
+#: martensite and the beam falls until full current is back a frame or two later; it is held in the
+#: gap again while the coil reheats. The depth of the fall scales with the angle given away per unit
+#: of martensite: 29 deg (prismatic, net stiffness 28 mN m/rad at 30 deg), 47 (non-homogeneous, 18),
+#: 69 (non-prismatic, 12 with its kink). Levers tried that settle all six steps and keep every host
+#: test (c = 837 J/(kg K), Dynalloy's 0.2 cal/(g C), tau 3.84 s; struts 18 mN m/rad; kink 0.7 mN m):
+#: steps 7.5 / 6.5 / 6.0 s, hold spreads 0.26 / 1.31 / 1.05 deg, energy 58.8 / 53.3 / 49.5 J; but
+#: the prismatic beam then reaches only 29.3 deg at full current and the narrowed joint no longer
+#: jumps on the slow ramp (tests/plants/test_beam.py: full-current 30 deg in < 6.5 s, cooling
+#: returns the beam, snap-through), and c = 837 alone takes it to 30 deg in 7.4 s. Not changed.
 NOT_YET = {
-    "nonprismatic": "issue 4: the non-prismatic beam limit-cycles ±3-4° around the target under the "
-                    "thesis gains and never stays within ±10 %",
-    "nonhomogeneous": "issue 4: the non-homogeneous beam saws ±2° around the target (its ki = 0.1 "
-                      "builds the holding current too slowly) and stays within ±10 % only after ~20 s",
+    "nonprismatic": "issue 4: relay limit cycle under kp = 15: 25.9-32.2 deg about +30 (-32.1..-25.7 "
+                    "about -30), never within +-10 %; the kink's -6 mN m/rad leaves 12 mN m/rad net "
+                    "stiffness at 30 deg, so a cooling coil gives away 69 deg per unit of martensite",
+    "nonhomogeneous": "issue 4: relay limit cycle under kp = 20: 26.6-30.9 deg about +30 (within +-10 % "
+                      "only from 23.8 s); 18 mN m/rad net stiffness at 30 deg (prismatic 28), so each "
+                      "fall after the current is cut is ~4 deg against the prismatic beam's ~2",
 }
 
 
