@@ -8,6 +8,7 @@ from hypothesis import given, settings, strategies as st
 from bus.clock import Simulator
 from bus.i2c import I2CBus
 from firmware_sim.ads1115 import ADS1115
+from firmware_sim.capacitive_board import CapacitiveBoard, SkinHarness
 from firmware_sim.pic_regulator import PicRegulator
 
 
@@ -33,8 +34,22 @@ def ads1115_listening():
     return chip
 
 
+def capacitive_board():
+    return CapacitiveBoard(Simulator(), lambda t_ns: 60e-12, np.random.default_rng(7), 0x20)
+
+
+def capacitive_board_on_a_skin():
+    # a neighbour on the same skin, measuring (its windows overlap every read of the board under test)
+    sim = Simulator()
+    skin = SkinHarness()
+    neighbour = CapacitiveBoard(sim, lambda t_ns: 300e-12, np.random.default_rng(8), 0x21, harness=skin)
+    neighbour.on_start(True)
+    return CapacitiveBoard(sim, lambda t_ns: 60e-12, np.random.default_rng(7), 0x20, harness=skin)
+
+
 TARGETS = {"pic-regulator/asm-2018": regulator_asm, "pic-regulator/c-2019": regulator_c,
-           "ads1115": ads1115, "ads1115/on_alert": ads1115_listening}
+           "ads1115": ads1115, "ads1115/on_alert": ads1115_listening,
+           "capacitive-board": capacitive_board, "capacitive-board/skin": capacitive_board_on_a_skin}
 
 ops = st.lists(st.one_of(
     st.just(("start",)), st.just(("stop",)),
