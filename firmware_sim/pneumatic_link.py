@@ -69,6 +69,11 @@ class PneumaticLink:
     def start(self) -> None:
         self._plan()
 
+    def shape_changed(self) -> None:
+        """Another plant moved a chamber's imposed length (a skin bending its actuators): the
+        plant is active again, so plan the next tick anew."""
+        self._plan()
+
     # --- callbacks from the boards ----------------------------------------------------------
     def _valve_callback(self, i: int):
         def on_valves(release_on: bool, inflate_on: bool) -> None:
