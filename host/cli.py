@@ -223,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     step_options(q)
     q.set_defaults(func=cmd_demo)
     _add_beam_commands(sub, leaf)
+    _add_skin_commands(sub, leaf)
     return p
 
 
@@ -936,6 +937,282 @@ def cmd_beam_tune(args, out: TextIO) -> int:
     else:
         out.write(f"eq. 4.2 not fitted: {res.fit_note}\n")
     out.write("thesis optimal gains: prismatic 20/0.4/0.1, non-prismatic 15/0.4/0.1, non-homogeneous 20/0.1/0.8\n")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# skin: robotic skins on soft continuum segments, seed chapters 6-8 (host/skin*.py, host/capsensor.py)
+
+
+def psi_list(text: str) -> list[list[float]]:
+    """Four pressures in psi per skin, comma-separated; skins separated by ';' ("20,0,0,0;0,15,0,0")."""
+    out = []
+    for group in text.split(";"):
+        items = [v.strip() for v in group.split(",") if v.strip()]
+        if len(items) != 4:
+            raise argparse.ArgumentTypeError(f"four pressures (psi) per skin, actuators 1-4, got {group!r}")
+        out.append([_number(v) for v in items])
+    return out
+
+
+def _add_skin_commands(sub, leaf) -> None:
+    from host.skin_control import CONTROLLERS
+    from host.skin_references import TRAJECTORIES
+
+    skin = sub.add_parser("skin", help="robotic skins on continuum segments (seed chapters 6-8)",
+                          description="Robotic skins (seed chapters 6-8): regulators at I2C 10-13 (skin 2: 14-17) "
+                                      "drive actuators 1-4; capacitive boards at 20-23 (vertical sensors 1-4) and "
+                                      "24-25 (horizontal), skin 2 at 26-31.")
+    ssub = skin.add_subparsers(dest="action", metavar="ACTION", required=True, parser_class=_Parser)
+
+    def outputs(q) -> None:
+        q.add_argument("--csv", metavar="FILE|-", help="write the trace as CSV")
+        q.add_argument("--plot", metavar="FILE", help="write a PNG plot")
+
+    q = leaf(ssub, "calibrate", "sensor fits (7.3.1), actuator fits (eq. 7.3), radius (eq. 7.4), initial lengths")
+    q.add_argument("--out", metavar="FILE", help="save the calibration as JSON (read by --calibration)")
+    q.add_argument("--skins", choices=["auto", "1", "2"], default="auto",
+                   help="how many skins (default: skin 2 if its first regulator, I2C 14, answers)")
+    q.add_argument("--repeats", type=positive_int, default=10, metavar="N",
+                   help="sensor sweeps 95-120 mm (default 10, as 7.3.1)")
+    q.add_argument("--sensor-step", type=positive_float, default=2.5, metavar="MM",
+                   help="sensor sweep step (default 2.5 mm)")
+    q.add_argument("--actuator-step", type=positive_float, default=2.5, metavar="MM",
+                   help="actuator holds from 110 to 70 mm every MM (default 2.5)")
+    q.add_argument("--offset", type=_number, default=1.5, metavar="PER_M",
+                   help="corrective curvature offset of 7.4.1 (default 1.5 1/m)")
+    q.set_defaults(func=cmd_skin_calibrate)
+
+    q = leaf(ssub, "learn", "learn the bending stiffness: each actuator at 15.0, 18.5, 22.0 psi (eq. 7.2, 7.4.2)")
+    q.add_argument("--calibration", metavar="FILE", required=True, help="calibration from skin calibrate")
+    q.add_argument("--out", metavar="FILE", help="save the calibration with the learned Kb (may be the same file)")
+    q.add_argument("--settle", type=positive_float, default=3.0, metavar="S", help="seconds per condition before "
+                   "averaging (default 3)")
+    q.add_argument("--average", type=positive_float, default=1.0, metavar="S", help="seconds averaged (default 1)")
+    q.set_defaults(func=cmd_skin_learn)
+
+    q = leaf(ssub, "estimate", "hold pressures and estimate the state (eqs. 6.1, 6.2, 7.1); Table 7.1")
+    q.add_argument("--calibration", metavar="FILE", required=True, help="calibration from skin calibrate")
+    which = q.add_mutually_exclusive_group()
+    which.add_argument("--pressures", type=psi_list, metavar="LIST",
+                       help="psi of actuators 1-4, e.g. 20,0,0,0 (skins separated by ;); default all 0")
+    which.add_argument("--table-7-1", action="store_true", help="the seven states of Table 7.1 (skin 1)")
+    q.add_argument("--settle", type=positive_float, default=3.0, metavar="S", help="seconds before averaging (default 3)")
+    q.add_argument("--average", type=positive_float, default=1.0, metavar="S", help="seconds averaged (default 1)")
+    q.set_defaults(func=cmd_skin_estimate)
+
+    q = leaf(ssub, "track", "follow a reference with feedforward (7.5-7.7), PD feedback (7.8) or both, at 10 Hz")
+    q.add_argument("--calibration", metavar="FILE", required=True, help="calibration from skin calibrate / learn")
+    q.add_argument("--trajectory", choices=TRAJECTORIES, default="step",
+                   help="step (default), spiral (kappa 0-4 1/m, phi 0-4 pi), square, infinity (8.5.2)")
+    q.add_argument("--controller", choices=CONTROLLERS, default="combined", help="default combined")
+    q.add_argument("--kb", type=positive_float, metavar="KN_MM2",
+                   help="bending stiffness of a generalized model (7.4.2 uses 60 kN mm^2); default: the learned one")
+    q.add_argument("--learn", action="store_true", help="run the learning sequence first (as 7.4.2 did each run)")
+    q.add_argument("--duration", type=positive_float, metavar="S", help="seconds (default: step 10, others 40)")
+    q.add_argument("--kappa", type=nonnegative_float, metavar="PER_M",
+                   help="step curvature (default 3) or largest spiral curvature (default 4)")
+    q.add_argument("--phi", type=_number, default=0.0, metavar="DEG", help="step direction (default 0°: +kappa_x)")
+    q.add_argument("--max-psi", type=positive_float, default=25.0, metavar="PSI",
+                   help="pressure limit; set points beyond it are clamped and reported (default 25)")
+    q.add_argument("--band", type=positive_float, metavar="PER_M",
+                   help="settling band (default 10 %% of the step, at least 0.3 1/m)")
+    q.add_argument("--truth", action="store_true", help="also record the rig camera's state (emulated rigs)")
+    outputs(q)
+    q.set_defaults(func=cmd_skin_track)
+
+
+def _skin_layouts(args, board):
+    from host.skin import detect_skins, lab_layouts
+    return detect_skins(board) if args.skins == "auto" else lab_layouts(int(args.skins))
+
+
+def _skins_from(board, cal):
+    from host.skin import Skin
+    return [Skin(board, s.layout, s) for s in cal.skins]
+
+
+def cmd_skin_calibrate(args, out: TextIO) -> int:
+    import numpy as np
+    from host.skin_calibration import calibrate
+    _check_writable(args.out)
+    if args.sensor_step > 25 or args.actuator_step > 40:
+        raise ValueError("sweep steps must be smaller than the sweeps (95-120 mm, 110-70 mm)")
+    sensor_lengths = [float(v) for v in np.arange(95.0, 120.0 + 1e-9, args.sensor_step)]
+    act_lengths = [float(v) for v in np.arange(110.0, 70.0 - 1e-9, -args.actuator_step)]
+    with _open_board(args) as board:
+        layouts = _skin_layouts(args, board)
+        cal = calibrate(board, layouts, sensor_repeats=args.repeats, sensor_lengths_mm=sensor_lengths,
+                        actuator_lengths_mm=act_lengths, offset_per_m=args.offset, progress=_progress())
+        port = board.name
+    if args.out:
+        cal.save(args.out)
+    if args.json:
+        _dump_json({"port": port, "file": args.out, **cal.as_dict()}, out)
+        return 0
+    out.write(f"skin calibration on {port}: {len(cal.skins)} skin(s), {args.repeats} sweep(s) per sensor\n")
+    for s in cal.skins:
+        out.write(f"\nskin {s.layout.skin}: radius {s.radius_m * 1e3:.2f} mm (eq. 7.4, delta_skin "
+                  f"{s.delta_skin_m * 1e3:.1f} mm), l_seg {s.l_seg_m * 1e3:.2f} mm, initial lengths "
+                  + ", ".join(f"{v * 1e3:.2f}" for v in s.rest_lengths_m) + " mm\n")
+        rows = [[str(f.address), f.name, f"{f.a0:.1f}", f"{f.a1:.0f}", f"{f.rmse_ic:.1f}"]
+                for f in (s.sensors[a] for a in s.layout.boards)]
+        _table(["board", "sensor", "a0 (IC/mm)", "a1 (IC)", "RMSE (IC)"], rows, out, align="rl")
+        rows = [[str(f.address), f.name, *(f"{b:.4g}" for b in f.b), f"{f.rmse_n:.3f}"]
+                for f in (s.actuators[a] for a in s.layout.regulators)]
+        _table(["regulator", "actuator", "b0", "b1", "b2", "b3", "b4", "RMSE (N)"], rows, out, align="rl")
+    out.write("\neq. 7.3: F[N] = b0 + b1 p[psi] + b2 l[mm] + b3 p l + b4 l^2; sensors IC = a0 l[mm] + a1\n")
+    if args.out:
+        out.write(f"saved to {args.out}\n")
+    return 0
+
+
+def cmd_skin_learn(args, out: TextIO) -> int:
+    from host.skin_calibration import load_calibration
+    from host.skin_learning import learn
+    _check_writable(args.out)
+    cal = load_calibration(args.calibration)
+    with _open_board(args) as board:
+        results = learn(board, _skins_from(board, cal), settle_s=args.settle, average_s=args.average,
+                        progress=_progress())
+        port = board.name
+    for r in results:
+        cal = cal.with_skin(_with_kb(cal.skin(r.skin), r))
+    if args.out:
+        cal.save(args.out)
+    if args.json:
+        _dump_json({"port": port, "file": args.out, "skins": [r.as_dict() for r in results]}, out)
+        return 0
+    pm = _pm(out)
+    for r in results:
+        out.write(f"skin {r.skin}: Kb = {r.kb_kn_mm2:.1f} {pm} {_fmt(r.kb_sd_n_m2 * 1e3, 1)} kN mm^2 "
+                  f"(mean of {len(r.points)}, eq. 7.2), E = {r.modulus_pa / 1e3:.0f} kPa (eq. 6.4, "
+                  f"I = {r.i_m4 * 1e12:.0f} mm^4)\n")
+        rows = [[str(p.actuator), f"{p.setpoint_psi:g}", f"{p.pressure_psi:.2f}", f"{p.length_m * 1e3:.2f}",
+                 p.length_from, f"{p.force_n:.3f}", f"{p.kappa:.2f}", f"{p.kb_n_m2 * 1e3:.1f}"] for p in r.points]
+        _table(["actuator", "set (psi)", "p (psi)", "l_a (mm)", "from", "F (N)", "kappa (1/m)", "Kb (kN mm^2)"],
+               rows, out)
+    out.write(f"thesis (7.4.2): Dragon Skin 10 Slow 65 {pm} 4, Smooth-Sil 935 105 {pm} 7 kN mm^2\n")
+    if args.out:
+        out.write(f"saved to {args.out}\n")
+    return 0
+
+
+def _with_kb(skin_cal, result):
+    from dataclasses import replace
+    return replace(skin_cal, kb_n_m2=result.kb_n_m2, learning=result.as_dict())
+
+
+def cmd_skin_estimate(args, out: TextIO) -> int:
+    from host.skin_calibration import load_calibration
+    from host.skin_control import TABLE_7_1_PSI, hold_pressures
+    cal = load_calibration(args.calibration)
+    n = len(cal.skins)
+    if args.table_7_1:
+        conditions = [[list(map(float, row))] + [[0.0] * 4] * (n - 1) for row in TABLE_7_1_PSI]
+    else:
+        ps = args.pressures or [[0.0] * 4] * n
+        if len(ps) != n:
+            raise ValueError(f"the calibration has {n} skin(s): give {n} groups of four pressures")
+        conditions = [ps]
+    docs = []
+    with _open_board(args) as board:
+        skins = _skins_from(board, cal)
+        for k, cond in enumerate(conditions):
+            got = hold_pressures(board, skins, cond, settle_s=args.settle, average_s=args.average)
+            for d in got:
+                d["condition"] = k + 1
+            docs += got
+        port = board.name
+    if args.json:
+        _dump_json({"port": port, "states": docs}, out)
+        return 0
+    out.write(f"state estimation on {port} (eqs. 6.1, 6.2, 7.1 with the corrective offset)\n\n")
+    truth = any("kx_true_per_m" in d for d in docs)
+    rows = []
+    for d in docs:
+        row = [str(d["condition"]), str(d["skin"]), ",".join(f"{p:g}" for p in d["pressures_psi"]),
+               f"{d['kx_per_m']:+.2f}", f"{d['ky_per_m']:+.2f}", d["sensors"]]
+        if truth:
+            row += [_fmt(d.get("kx_true_per_m"), 2, True), _fmt(d.get("ky_true_per_m"), 2, True),
+                    _fmt(d.get("error_per_m"), 2)]
+        rows.append(row)
+    head = ["#", "skin", "p1-p4 (psi)", "kx (1/m)", "ky (1/m)", "sensors"]
+    if truth:
+        head += ["camera kx", "camera ky", "error (1/m)"]
+    _table(head, rows, out, align="rrllll")
+    if truth:
+        worst = max(d.get("error_per_m", 0.0) for d in docs)
+        out.write(f"\nlargest error {worst:.2f} 1/m (thesis 7.4.1: at most 0.7 1/m)\n")
+    return 0
+
+
+def cmd_skin_track(args, out: TextIO) -> int:
+    from dataclasses import replace
+    from host.skin_calibration import load_calibration
+    from host.skin_control import track
+    from host.skin_learning import kn_mm2_to_n_m2, learn
+    from host.skin_plot import plot_track
+    from host.skin_references import by_name
+    if args.controller == "feedback" and args.kb is not None:
+        raise UsageError("skin track: --kb is for the feedforward and combined controllers")
+    if args.max_psi > 30:
+        raise ValueError(f"--max-psi {args.max_psi:g} is above the regulator sensor's 30 psi")
+    _check_writable(args.csv)
+    _check_writable(args.plot)
+    if args.csv == "-" and args.json:
+        raise UsageError("skin track: --json and --csv - both want stdout; give --csv a file name")
+    cal = load_calibration(args.calibration)
+    ref = by_name(args.trajectory, duration_s=args.duration, kappa=args.kappa, phi_rad=math.radians(args.phi),
+                  l_seg=cal.skins[0].l_seg_m if math.isfinite(cal.skins[0].l_seg_m) else 0.1)
+    kb = kn_mm2_to_n_m2(args.kb) if args.kb is not None else None
+    if args.controller != "feedback" and kb is None and not args.learn:
+        missing = [s.layout.skin for s in cal.skins if s.kb_n_m2 is None]
+        if missing:
+            raise ValueError(f"skin {missing[0]} has no learned Kb: give --kb, --learn, or run skin learn first")
+    with _open_board(args) as board:
+        skins = _skins_from(board, cal)
+        learned = []
+        if args.learn and args.controller != "feedback" and kb is None:
+            learned = learn(board, skins, progress=_progress())
+            for s, r in zip(skins, learned):
+                s.calibration = _with_kb(s.calibration, r)
+        res = track(board, skins, ref, args.controller, kb_n_m2=kb, max_psi=args.max_psi, truth=args.truth,
+                    progress=_progress())
+        port = board.name
+    kind = "generalized" if kb is not None else "learned"
+    title = f"{args.controller.upper()} {args.trajectory.upper()}"
+    if _write_outputs(args, out, res.csv_rows(), lambda p: plot_track(res, p, title)):
+        return 0
+    reports = res.report(args.band)
+    doc = {"port": port, "trajectory": args.trajectory, "controller": args.controller, "duration_s": ref.duration_s,
+           "kb_model": None if args.controller == "feedback" else kind,
+           "kb_kn_mm2": {str(k): (None if v is None else v * 1e3) for k, v in res.kb_n_m2.items()},
+           "control_hz": 10.0, "kp": 0.75, "kd": 0.005, "max_psi": args.max_psi, "segments": reports,
+           "events": res.events, "learning": [r.as_dict() for r in learned]}
+    if args.json:
+        _dump_json(doc, out)
+        return 0
+    out.write(f"{args.controller} control, {args.trajectory} reference for {ref.duration_s:g} s on {port}")
+    if args.controller != "feedback":
+        out.write(f", {kind} Kb " + ", ".join(f"skin {k}: {v * 1e3:.1f}" for k, v in res.kb_n_m2.items())
+                  + " kN mm^2")
+    out.write("\n\n")
+    rows = []
+    for r in reports:
+        rows.append([str(r["skin"]), _fmt(r["mean_error_per_m"], 3), _fmt(r["settling_time_s"], 2),
+                     _fmt(r.get("mean_true_error_per_m"), 3), " ".join(_fmt(v, 2) for v in r["error_per_second_per_m"][:12])
+                     + (" ..." if len(r["error_per_second_per_m"]) > 12 else "")])
+    _table(["skin", "mean error (1/m)", "settling (s)", "camera error (1/m)", "average error per second (1/m)"],
+           rows, out, align="rrrrl")
+    for r in reports:
+        if r["clamped_s"]:
+            out.write(f"skin {r['skin']}: desired states beyond reach: pressures clamped at {args.max_psi:g} psi on "
+                      + ", ".join(f"actuator {i} for {v:.1f} s" for i, v in r["clamped_s"].items()) + "\n")
+    for e in res.events:
+        out.write(f"note: {e}\n")
+    out.write(f"settling: error within {_pm(out)}{reports[0]['settling_band_per_m']:.2f} 1/m of the reference and "
+              "staying there (thesis Table 7.2: feedforward 0.4, feedback 1.9-2.1, combined 1.0 s)\n")
     return 0
 
 

@@ -1,0 +1,142 @@
+"""Feedforward (eqs. 7.5-7.7), the PD of eq. 7.8 (incremental, one side per axis, held inside the
+pressure limits), the combined controller, saturation, the references of 7.4.2/8.5.2 and the
+tracking metrics, against hand-computed cases."""
+
+import math
+
+import numpy as np
+import pytest
+
+from host.skin import LAB_LAYOUTS, Skin
+from host.skin_calibration import ActuatorFit, SkinCalibration
+from host.skin_control import (PD, SegmentController, SegmentTrace, actuator_lengths, error_per_second,
+                               feedforward_forces, feedforward_pressures, segment_report)
+from host.skin_estimation import State
+from host.skin_references import by_name, kappa_for_offset, spiral, square, infinity, state_for_tip, step, tip_offset
+
+R = 0.0175
+KB = 0.060          # 60 kN mm²
+
+
+def test_eq_7_7_forces():
+    f1, f2, f3, f4 = feedforward_forces(2.0, -1.0, KB, R)
+    assert (f2, f3) == (0.0, 0.0)
+    assert f4 == pytest.approx(2.0 * 0.06 / 0.0175)        # 6.857 N
+    assert f1 == pytest.approx(1.0 * 0.06 / 0.0175)        # 3.429 N
+    assert feedforward_forces(0.0, 0.0, KB, R) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_eq_7_6_lengths():
+    assert actuator_lengths(2.0, -1.0, 0.1, R) == pytest.approx(
+        (0.1 * (1 - R), 0.1 * (1 + 2 * R), 0.1 * (1 + R), 0.1 * (1 - 2 * R)))
+
+
+def test_eq_7_5_pressures():
+    fits = [ActuatorFit(0, "a", (-2.0, 0.5, 0.0, 0.0, 0.0))] * 4        # F = 0.5 p − 2
+    p = feedforward_pressures(2.0, -1.0, KB, R, 0.1, fits)
+    assert p[0] == pytest.approx((0.06 / 0.0175 + 2) / 0.5)             # 10.857 psi
+    assert p[3] == pytest.approx((2 * 0.06 / 0.0175 + 2) / 0.5)         # 17.714 psi
+    assert p[1] == p[2] == 0.0                                           # no force wanted: vented
+    # a length-dependent fit: F = p (1 + 0.001 l[mm]); actuator 4 at 100 (1 − 2 · 0.0175) = 96.5 mm
+    fits = [ActuatorFit(0, "a", (0.0, 1.0, 0.0, 0.001, 0.0))] * 4
+    p = feedforward_pressures(2.0, 0.0, KB, R, 0.1, fits)
+    assert p[3] == pytest.approx(2 * 0.06 / 0.0175 / 1.0965)
+
+
+def test_pd_eq_7_8_by_hand():
+    pd = PD()
+    # κx,d = 2 > 0: p2 = 0, p4 += 0.75 · 2 (no derivative on the first step)
+    assert pd.update(2.0, 0.0, 0.0, 0.0, 0.1) == pytest.approx([0, 0, 0, 1.5])
+    # e = 1: p4 += 0.75 · 1 + 0.005 · (1 − 2)/0.1 = 0.70
+    assert pd.update(2.0, 0.0, 1.0, 0.0, 0.1) == pytest.approx([0, 0, 0, 2.2])
+    # κy,d = −2 < 0: p1 −= 0.75 · (−2 − 0) → +1.5, p3 = 0
+    # and on x, e = 1 again: ė = 0, p4 += 0.75
+    assert pd.update(2.0, -2.0, 1.0, 0.0, 0.1) == pytest.approx([1.5, 0, 0, 2.95])
+    # the sign of κx,d flips: p4 = 0 and p2 starts from 0
+    out = pd.update(-1.0, -2.0, 0.0, 0.0, 0.1)
+    assert out[3] == 0.0 and out[1] == pytest.approx(0.75)
+
+
+def test_pd_is_held_inside_the_limits():
+    pd = PD()
+    for _ in range(100):
+        out = pd.update(4.0, 0.0, 0.0, 0.0, 0.1, hi=25.0)
+    assert out[3] == 25.0
+    out = pd.update(4.0, 0.0, 5.0, 0.0, 0.1, hi=25.0)          # e = −1 comes off the limit at once
+    assert out[3] < 25.0
+    # on top of a feedforward base
+    pd = PD()
+    assert pd.update(2.0, 0.0, 0.0, 0.0, 0.1, base=(0, 0, 0, 10.0)) == pytest.approx([0, 0, 0, 11.5])
+    pd = PD()
+    assert pd.update(2.0, 0.0, 5.0, 0.0, 0.1, base=(0, 0, 0, 1.0)) == pytest.approx([0, 0, 0, 0.0])  # never < 0
+
+
+def skin(kb=None):
+    lay = LAB_LAYOUTS[0]
+    acts = {a: ActuatorFit(a, f"actuator {i + 1}", (0.0, 0.2, 0.0, 0.0, 0.0)) for i, a in enumerate(lay.regulators)}
+    from host.skin_calibration import SensorFit
+    sens = {a: SensorFit(a, "s", 200.0, 0.0, 0.095, 0.12) for a in lay.boards}
+    cal = SkinCalibration(lay, sens, acts, radius_m=R, rest_lengths_m=(0.1,) * 4, kb_n_m2=kb)
+    return Skin(None, lay, cal)
+
+
+def state(kx, ky):
+    return State(kx, ky, kx, ky, 0.1)
+
+
+def test_segment_controller_modes_and_saturation():
+    ref = step(3.0)
+    with pytest.raises(ValueError, match="needs a bending stiffness"):
+        SegmentController(skin(), "feedforward", ref)
+    ff = SegmentController(skin(), "feedforward", ref, kb_n_m2=KB)
+    # F4 = 3 · 0.06 / 0.0175 = 10.29 N → 51.4 psi at 0.2 N/psi: beyond reach, clamped at 25
+    p, sat = ff.command(3.0, 0.0, state(0, 0), 0.1)
+    assert p == pytest.approx([0, 0, 0, 25.0]) and sat == [False, False, False, True]
+    p, sat = ff.command(1.0, 0.0, state(0, 0), 0.1)
+    assert p[3] == pytest.approx(0.06 / 0.0175 / 0.2) and not any(sat)
+    fb = SegmentController(skin(), "feedback", ref)
+    assert fb.command(1.0, 0.0, state(0, 0), 0.1)[0] == pytest.approx([0, 0, 0, 0.75])
+    comb = SegmentController(skin(kb=KB), "combined", ref)                # the learned Kb
+    p, _ = comb.command(1.0, 0.0, state(0.5, 0), 0.1)
+    assert p[3] == pytest.approx(0.06 / 0.0175 / 0.2 + 0.375)
+    with pytest.raises(ValueError, match="unknown controller"):
+        SegmentController(skin(), "bang-bang", ref)
+
+
+def test_references():
+    s = step(3.0, math.pi / 2, 10.0, 1.0)
+    assert s(0.5) == (0.0, 0.0)
+    assert s(1.0) == pytest.approx((0.0, 3.0))
+    sp = spiral(40.0)
+    assert sp(10.0) == pytest.approx((-1.0, 0.0), abs=1e-12)             # κ = 1, φ = π
+    assert math.hypot(*sp(40.0)) == pytest.approx(4.0)
+    assert kappa_for_offset(tip_offset(3.0, 0.1), 0.1) == pytest.approx(3.0)
+    assert state_for_tip(tip_offset(2.0, 0.1), 0.0, 0.1) == pytest.approx((2.0, 0.0))
+    sq = square(40.0, 0.1)
+    # the square's corner at the end of the first eighth turn asks for more than the circle
+    assert math.hypot(*sq(2.5)) > math.hypot(*spiral(40.0)(2.5))
+    inf = infinity(40.0, 0.1)
+    assert inf(0.0) == (0.0, 0.0)
+    assert by_name("spiral").duration_s == 40.0
+    with pytest.raises(ValueError, match="unknown trajectory"):
+        by_name("zigzag")
+
+
+def test_metrics_by_hand():
+    tr = SegmentTrace(1)
+    ref = step(2.0, 0.0, 3.0, 1.0)
+    for k in range(31):
+        t = k * 0.1
+        kxd, _ = ref(t)
+        kx = 0.0 if t < 1.0 else min(2.0, 2.0 * (t - 1.0) / 0.5)     # reaches 2 after 0.5 s
+        tr.t_s.append(t); tr.kxd.append(kxd); tr.kyd.append(0.0); tr.kx.append(kx); tr.ky.append(0.0)
+        tr.p.append([0.0] * 4); tr.saturated.append([False, False, False, k > 25]); tr.degraded.append(False)
+        tr.sensors.append("x:2"); tr.kx_true.append(math.nan); tr.ky_true.append(math.nan)
+    rep = segment_report(tr, ref)
+    # band max(0.1 · 2, 0.3) = 0.3: error 2 − 4 (t − 1) ≤ 0.3 from t = 1.425, first frame at 1.5 s
+    assert rep["settling_band_per_m"] == 0.3
+    assert rep["settling_time_s"] == pytest.approx(0.5)
+    assert rep["clamped_s"] == {"4": pytest.approx(0.5)}
+    e = tr.error()
+    assert rep["mean_error_per_m"] == pytest.approx(e.mean())
+    assert error_per_second(np.array([0, 0.5, 1.0, 1.5]), np.array([1.0, 3.0, 5.0, 7.0])) == [2.0, 6.0]
