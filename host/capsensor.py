@@ -328,10 +328,13 @@ class CapStream(ReportStream):
         return self
 
     def stop(self) -> None:
+        """Stop the metronome, then send the writes still queued (the board is idle by then)."""
         if self._started:
             self._started = False
-            self.flush_writes()
-            self.firmata.i2c_stop_reading(self.metronome)
+            try:
+                self.firmata.i2c_stop_reading(self.metronome)
+            finally:
+                self.flush_writes()
 
     # ----- writes
 

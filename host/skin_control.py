@@ -211,15 +211,12 @@ class SegmentController:
         """Pressures (psi) for this frame and which ones were clamped at the top."""
         ff = self.feedforward(kxd, kyd)
         if self.mode == "feedforward":
-            raw = ff
-        else:
-            base = [min(max(p, MIN_PSI), self.max_psi) for p in ff]
-            raw = self.pd.update(kxd, kyd, state.kx, state.ky, dt, base, MIN_PSI, self.max_psi)
-            # the feedback side is held inside the limits; a feedforward pressure beyond reach shows
-            raw = [max(r, f) if f > self.max_psi else r for r, f in zip(raw, ff)]
-        out, sat = zip(*(clamp(p, MIN_PSI, self.max_psi) for p in raw))
-        # feedback pushing against the limit counts as clamped too
-        sat = [s or (self.mode != "feedforward" and p >= self.max_psi - 1e-9) for s, p in zip(sat, out)]
+            out, sat = zip(*(clamp(p, MIN_PSI, self.max_psi) for p in ff))
+            return list(out), list(sat)
+        base = [min(max(p, MIN_PSI), self.max_psi) for p in ff]
+        out = self.pd.update(kxd, kyd, state.kx, state.ky, dt, base, MIN_PSI, self.max_psi)
+        # feedback holds Δp inside the limits: a pressure sitting at the top is one it wanted beyond
+        sat = tuple(p >= self.max_psi - 1e-9 for p in out)
         return list(out), list(sat)
 
 

@@ -141,7 +141,7 @@ def test_stream_reads_one_board_per_slot_then_the_pressures():
     assert f0.filtered(23) == 20023
     assert 10 in f0.pressures_psi and 13 in f0.pressures_psi
     assert f0.pressures_psi[10] == pytest.approx(0.0, abs=0.3)   # ADRESH 128: atmospheric
-    assert board.log[-1] == ("stop", 10)
+    assert ("stop", 10) in board.log
 
 
 def test_stream_writes_at_most_two_per_slot():

@@ -140,3 +140,141 @@ def test_metrics_by_hand():
     e = tr.error()
     assert rep["mean_error_per_m"] == pytest.approx(e.mean())
     assert error_per_second(np.array([0, 0.5, 1.0, 1.5]), np.array([1.0, 3.0, 5.0, 7.0])) == [2.0, 6.0]
+
+
+# ---------------------------------------------------------------------------------------------
+# the whole loop on a model segment behind a stand-in for the Firmata client (the wiring of
+# frames, estimation, set points and venting; the emulated rig is the end-to-end tests' business)
+
+from host.firmata import I2CReply
+from host.skin_control import ControlStopped, track
+from host.units import ASDX_030PD, kpa_to_psi
+
+
+class ModelSegment:
+    """Regulators 10-13 and boards 20-25 of skin 1 on a linear segment: F = 0.2 N/psi · p,
+    κ = r·(F4 − F2)/Kb along x (and 3/1 along y), first-order lags of 0.1 s (pressure) and 0.2 s
+    (shape); boards read IC = 200·l[mm] + 8000 of the sensor lengths l_i = 100 (1 ± κ r) mm."""
+
+    name = "model"
+    reply_timeout_s = 1.0
+
+    def __init__(self, kb=0.03, missing_after=None):
+        self.kb, self.tick, self.dt = kb, -1, 0.01
+        self.set = {a: 0.0 for a in (10, 11, 12, 13)}
+        self.p = dict(self.set)
+        self.k = [0.0, 0.0]
+        self.writes = []
+        self.missing_after = missing_after or {}
+
+    def set_sampling_interval(self, ms):
+        self.dt = ms / 1000
+
+    def discard(self, pred):
+        return 0
+
+    def i2c_read_continuous(self, *a, **k):
+        pass
+
+    def i2c_stop_reading(self, a):
+        pass
+
+    def sync(self, timeout_s=None):
+        pass
+
+    def i2c_write(self, address, data):
+        data = bytes(data)
+        self.writes.append((self.tick, address, data))
+        if data[0] == 16:
+            self.set[address] = kpa_to_psi(ASDX_030PD.kpa_from_adresh(data[1]))
+        if data[0] == 18 and data[1] == 0:
+            self.set[address] = 0.0
+
+    def wait_for(self, pred, timeout_s=None, what="", fail=None):
+        self.tick += 1
+        for a in self.p:
+            self.p[a] += (self.set[a] - self.p[a]) * self.dt / 0.1
+        f = {a: 0.2 * max(0.0, self.p[a]) for a in self.p}
+        target = [R * (f[13] - f[11]) / self.kb, R * (f[12] - f[10]) / self.kb]
+        for i in (0, 1):
+            self.k[i] += (target[i] - self.k[i]) * self.dt / 0.2
+        return I2CReply(10, 19, self._pressure_bytes(10))
+
+    def _pressure_bytes(self, a):
+        c = ASDX_030PD.counts10_from_kpa(max(0.0, self.p[a]) * 6.894757)
+        return bytes(((c << 6) >> 8, (c << 6) & 0xC0))
+
+    def i2c_read_once(self, address, count, register=None, timeout_s=None):
+        if address in self.missing_after and self.tick * self.dt >= self.missing_after[address]:
+            return I2CReply(address, 0, b"", short=True)
+        if register == 19:
+            return I2CReply(address, 19, self._pressure_bytes(address))
+        kx, ky = self.k
+        l = {20: 1 + ky * R, 21: 1 + kx * R, 22: 1 - ky * R, 23: 1 - kx * R, 24: 0.9, 25: 0.9}[address] * 100.0
+        c = int(round(200 * l + 8000))
+        return I2CReply(address, 0, bytes((c >> 8, c & 0xFF)))
+
+
+def model_skin(board, kb=None):
+    from host.skin_calibration import SensorFit
+    lay = LAB_LAYOUTS[0]
+    acts = {a: ActuatorFit(a, f"actuator {i + 1}", (0.0, 0.2, 0.0, 0.0, 0.0)) for i, a in enumerate(lay.regulators)}
+    sens = {a: SensorFit(a, lay.sensor_name(a), 200.0, 8000.0, 0.095, 0.12) for a in lay.boards}
+    cal = SkinCalibration(lay, sens, acts, radius_m=R, rest_lengths_m=(0.1,) * 4, offset_per_m=0.0, kb_n_m2=kb)
+    return Skin(board, lay, cal)
+
+
+def test_loop_feedforward_with_the_true_kb_reaches_the_step():
+    board = ModelSegment(kb=0.03)
+    res = track(board, [model_skin(board, kb=0.03)], step(2.0, 0.0, 4.0, 0.5), "feedforward")
+    s = res.segments[0]
+    assert len(s) == 41 and s.t_s[1] == pytest.approx(0.1)        # 10 Hz on the board's cadence
+    assert s.kx[-1] == pytest.approx(2.0, abs=0.05) and abs(s.ky[-1]) < 0.01
+    assert s.p[-1][3] == pytest.approx(2.0 * 0.03 / R / 0.2, abs=0.01)
+    # vented at the end: every regulator set to release in manual mode
+    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
+
+
+def test_loop_feedback_converges_and_combined_gets_there_sooner():
+    """Both reach the step; combined (a learned Kb 10 % off) enters the band first. (On this model
+    its settling is not shorter: eq. 7.8's increments accumulate while the segment lags the
+    feedforward pressures and overshoot, 2.0 s against feedback's 1.8 s; the rig's figures are in
+    test_skin_e2e.)"""
+    first = {}
+    for mode in ("feedback", "combined"):
+        board = ModelSegment(kb=0.03)
+        res = track(board, [model_skin(board)], step(2.0, 0.0, 8.0, 0.5), mode,
+                    kb_n_m2=None if mode == "feedback" else 0.033)
+        s = res.segments[0]
+        assert s.kx[-1] == pytest.approx(2.0, abs=0.15)
+        e = s.error()
+        first[mode] = next(t for t, v in zip(s.t_s, e) if t > 0.5 and v < 0.3)
+    assert first["combined"] < first["feedback"] - 0.5
+
+
+def test_loop_beyond_reach_is_clamped_and_reported():
+    board = ModelSegment(kb=0.03)
+    res = track(board, [model_skin(board, kb=0.03)], step(6.0, 0.0, 3.0, 0.5), "feedforward")
+    rep = res.report()[0]
+    assert set(rep["clamped_s"]) == {"4"} and rep["clamped_s"]["4"] > 2.0
+    assert max(p[3] for p in res.segments[0].p) == 25.0
+
+
+def test_loop_a_lost_board_is_named_and_the_other_side_takes_over():
+    board = ModelSegment(kb=0.03, missing_after={21: 2.0})
+    res = track(board, [model_skin(board, kb=0.03)], step(2.0, 0.0, 4.0, 0.5), "combined")
+    assert any("vertical sensor 2 of skin 1 (capacitive board at I2C address 21 (0x15)) stopped answering at "
+               "t = 2.00 s" in e for e in res.events), res.events
+    s = res.segments[0]
+    assert s.sensors[-1].startswith("x:4") and s.kx[-1] == pytest.approx(2.0, abs=0.2)
+
+
+def test_loop_losing_an_axis_stops_and_vents():
+    board = ModelSegment(kb=0.03, missing_after={21: 2.0, 23: 2.0})
+    with pytest.raises(ControlStopped) as e:
+        track(board, [model_skin(board, kb=0.03)], step(2.0, 0.0, 4.0, 0.5), "combined")
+    text = str(e.value)
+    assert "\n" not in text
+    assert "skin 1 at t = 2.00 s: vertical sensor 2 of skin 1, vertical sensor 4 of skin 1 not answering" in text
+    assert text.endswith("actuators vented, control stopped")
+    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
