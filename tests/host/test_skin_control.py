@@ -157,6 +157,7 @@ class ModelSegment:
     (shape); boards read IC = 200·l[mm] + 8000 of the sensor lengths l_i = 100 (1 ± κ r) mm."""
 
     name = "model"
+    port = None
     reply_timeout_s = 1.0
 
     def __init__(self, kb=0.03, missing_after=None):

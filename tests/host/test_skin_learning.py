@@ -70,3 +70,28 @@ def test_twelve_points_averaged():
     assert res.kb_n_m2 == pytest.approx(sum(kbs) / 3)
     assert res.modulus_pa == pytest.approx(res.kb_n_m2 / (math.pi * R ** 4 / 4))
     assert len(res.points) == 12 and res.as_dict()["kb_kn_mm2"] == pytest.approx(res.kb_n_m2 * 1e3)
+
+
+def test_the_sequence_on_a_model_segment():
+    """7.4.2's sequence through the stream and the regulators of a model segment (a stand-in
+    Firmata client, test_skin_control's): 12 points, each actuator at 15.0, 18.5 and 22.0 psi, and
+    the model's Kb back."""
+    from host.skin_learning import learn
+    from test_skin_control import ModelSegment, model_skin
+    board = ModelSegment(kb=0.03)
+    (res,) = learn(board, [model_skin(board)])
+    assert [(p.actuator, p.setpoint_psi) for p in res.points] == [(i, p) for i in (1, 2, 3, 4)
+                                                                   for p in (15.0, 18.5, 22.0)]
+    assert res.kb_n_m2 == pytest.approx(0.03, rel=0.02)
+    assert all(p.length_from == "eq. 7.6" for p in res.points)        # the sensor under it shortens
+    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}   # vented
+
+
+def test_holding_pressures_on_a_model_segment():
+    from host.skin_control import hold_pressures
+    from test_skin_control import ModelSegment, model_skin
+    board = ModelSegment(kb=0.03)
+    (d,) = hold_pressures(board, [model_skin(board)], [[0.0, 0.0, 10.0, 15.0]])
+    # κy = r · 0.2 · 10 / Kb = 1.1667, κx = r · 0.2 · 15 / Kb = 1.75
+    assert (d["kx_per_m"], d["ky_per_m"]) == pytest.approx((1.75, 0.0175 * 2 / 0.03), abs=0.02)
+    assert "kx_true_per_m" not in d
