@@ -979,8 +979,9 @@ def _add_skin_commands(sub, leaf) -> None:
                    help="sensor sweep step (default 2.5 mm)")
     q.add_argument("--actuator-step", type=positive_float, default=2.5, metavar="MM",
                    help="actuator holds from 110 to 70 mm every MM (default 2.5)")
-    q.add_argument("--offset", type=_number, default=1.5, metavar="PER_M",
-                   help="corrective curvature offset of 7.4.1 (default 1.5 1/m)")
+    q.add_argument("--offset", type=_number, metavar="PER_M",
+                   help="corrective curvature offset of 7.4.1 (default: measured with the rig's camera when "
+                        "there is one, else the thesis's 1.5 1/m)")
     q.set_defaults(func=cmd_skin_calibrate)
 
     q = leaf(ssub, "learn", "learn the bending stiffness: each actuator at 15.0, 18.5, 22.0 psi (eq. 7.2, 7.4.2)")
@@ -1054,7 +1055,8 @@ def cmd_skin_calibrate(args, out: TextIO) -> int:
     for s in cal.skins:
         out.write(f"\nskin {s.layout.skin}: radius {s.radius_m * 1e3:.2f} mm (eq. 7.4, delta_skin "
                   f"{s.delta_skin_m * 1e3:.1f} mm), l_seg {s.l_seg_m * 1e3:.2f} mm, initial lengths "
-                  + ", ".join(f"{v * 1e3:.2f}" for v in s.rest_lengths_m) + " mm\n")
+                  + ", ".join(f"{v * 1e3:.2f}" for v in s.rest_lengths_m) + " mm, corrective offset "
+                  f"{s.offset_per_m:+.2f} 1/m ({cal.meta.get('offset_from')})\n")
         rows = [[str(f.address), f.name, f"{f.a0:.1f}", f"{f.a1:.0f}", f"{f.rmse_ic:.1f}"]
                 for f in (s.sensors[a] for a in s.layout.boards)]
         _table(["board", "sensor", "a0 (IC/mm)", "a1 (IC)", "RMSE (IC)"], rows, out, align="rl")

@@ -306,7 +306,7 @@ class Calibration:
             raise ValueError(f"{source}: not a usable skin calibration (missing or bad field: {exc})") from None
         if not skins:
             raise ValueError(f"{source}: no skins")
-        meta = {k: doc[k] for k in ("port", "repeats", "seed") if k in doc}
+        meta = {k: doc[k] for k in ("port", "repeats", "seed", "offset_from") if k in doc}
         return cls(skins, meta)
 
     @classmethod
@@ -563,10 +563,11 @@ def calibrate(firmata: Firmata, layouts: Sequence[SkinLayout] = LAB_LAYOUTS[:1],
               sensor_repeats: int = SENSOR_REPEATS, sensor_lengths_mm: Sequence[float] = SENSOR_LENGTHS_MM,
               actuator_pressures_psi: Sequence[float] = ACTUATOR_PRESSURES_PSI,
               actuator_lengths_mm: Sequence[float] = ACTUATOR_LENGTHS_MM,
-              offset_per_m: float = THESIS_OFFSET_PER_M, answers: TextIO | None = None,
+              offset_per_m: float | None = None, answers: TextIO | None = None,
               prompt_to: TextIO | None = None, progress: Callable[[str], None] = lambda s: None) -> Calibration:
     """The whole of 7.3.1, 7.3.2 and 7.4.1 for every skin: the actuators are vented throughout and
-    at the end, however it ends."""
+    at the end, however it ends. The corrective offset is `offset_per_m` when given; else measured
+    with the rig's camera when there is one (:func:`measure_offset`), else 7.4.1's 1.5 m⁻¹."""
     inst, op = _tools(firmata, answers, prompt_to)
     tensile = TensileFixture(inst.get("tensile_fixture"), op)
     act_fix = ActuatorFixture(inst.get("actuator_fixture"), op)
@@ -599,11 +600,44 @@ def calibrate(firmata: Firmata, layouts: Sequence[SkinLayout] = LAB_LAYOUTS[:1],
             r = radius_eq_7_4(float(np.mean(lh)), d)
             cals.append(SkinCalibration(lay, {a: sensor_fits[a] for a in lay.boards},
                                         {a: act_fits[a] for a in lay.regulators}, lh, d, r,
-                                        tuple(rest[a] for a in lay.vertical), offset_per_m))
+                                        tuple(rest[a] for a in lay.vertical),
+                                        THESIS_OFFSET_PER_M if offset_per_m is None else offset_per_m))
+        offset_note = "given" if offset_per_m is not None else "7.4.1"
+        if offset_per_m is None and inst.get("camera") is not None:
+            progress("corrective offset against the camera")
+            for s, c in zip(skins, cals):
+                s.calibration = replace(c, offset_per_m=0.0)
+            offsets = measure_offset(firmata, skins, inst["camera"])
+            cals = [replace(c, offset_per_m=e) for c, e in zip(cals, offsets)]
+            offset_note = "camera"
     finally:
         for s in skins:
             s.vent()
-    return Calibration(tuple(cals), {"port": firmata.name, "repeats": sensor_repeats})
+    return Calibration(tuple(cals), {"port": firmata.name, "repeats": sensor_repeats, "offset_from": offset_note})
+
+
+#: states the corrective offset is measured in: each actuator alone at these pressures (6.1's
+#: pressure sweep, ch. 8.4.3's 10-25 psi on one actuator); not Table 7.1's states
+OFFSET_PRESSURES_PSI = (10.0, 20.0)
+
+
+def measure_offset(firmata: Firmata, skins: Sequence[Skin], camera: Any, *,
+                   pressures_psi: Sequence[float] = OFFSET_PRESSURES_PSI, settle_s: float = 3.0,
+                   average_s: float = 1.0) -> list[float]:
+    """Eq. 6.5's constant error e per skin: each actuator of each skin alone at `pressures_psi`, the
+    raw estimate (the skins' calibrations must carry offset 0) against the camera's curvature."""
+    from host.skin_control import hold_pressures   # (control imports this module)
+    pairs: dict[int, tuple[list, list]] = {s.number: ([], []) for s in skins}
+    for k, s in enumerate(skins):
+        for i in range(4):
+            for p in pressures_psi:
+                cond = [[0.0] * 4 for _ in skins]
+                cond[k][i] = p
+                for d in hold_pressures(firmata, skins, cond, settle_s=settle_s, average_s=average_s):
+                    if d["skin"] == s.number and "kx_true_per_m" in d:
+                        pairs[s.number][0].append((d["kx_per_m"], d["ky_per_m"]))
+                        pairs[s.number][1].append((d["kx_true_per_m"], d["ky_true_per_m"]))
+    return [camera_offset(*pairs[s.number]) for s in skins]
 
 
 def camera_offset(estimates: Iterable[tuple[float, float]], truths: Iterable[tuple[float, float]]) -> float:
