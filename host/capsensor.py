@@ -49,6 +49,10 @@ Reading a set of boards: :class:`CapStream`. Its timing is a decision this modul
 - Writes (set points) are queued and sent at most :data:`WRITES_PER_SLOT` per slot, so a burst of
   eight set points never overruns the Uno's 64-byte serial receive buffer.
 - Time is the metronome's tick count × slot: the k-th report is at k × slot of the board's cadence.
+- Age of a reading: a read returns the measurement that the *previous* read of that board started,
+  so in a stream every count is one frame (100 ms) old, as with the lab's driver that read each
+  board once per loop. Reading each board twice per frame would halve the frame rate's worth of
+  boards a skin can have and is not done.
 """
 
 from __future__ import annotations
