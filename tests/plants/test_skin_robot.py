@@ -1,0 +1,258 @@
+"""The assembled robot (seed sects. 8.1-8.3, 7.4): presets, equilibrium, determinism, bending
+directions and magnitudes against chapters 7-8, learned stiffness (eqs. 7.2, 7.3, 7.6), twist of the
+twisting skin, saturation of a circular spiral (sect. 8.5.2), first-order approach in time, gravity
+in the stack (sect. 7.4.3), buckling reports (eq. 8.31), instruments."""
+
+import math
+
+import numpy as np
+import pytest
+
+from plants.skin import TABLE_C2
+from plants.skin_instruments import Camera, Ruler, TensileFixture
+from plants.skin_robot import PSI_PA, build_robot, preset_params
+
+P1 = [TABLE_C2[("parallel1", k)] for k in range(1, 5)]
+
+
+def poly(c, p, l):
+    c0, c1, c2, c3, c4 = c
+    return max(0.0, c0 + c1 * p + c2 * l + c3 * p * l + c4 * l * l)
+
+
+@pytest.fixture(scope="module")
+def ds():
+    return build_robot("skin-1seg", rng=np.random.default_rng(1))
+
+
+def test_presets_shapes_and_names():
+    r = build_robot("skin-1seg", material="ecoflex0050")
+    assert (r.n_actuators, r.n_sensors) == (4, 6)
+    assert r.actuator_names == ("skin1.A1", "skin1.A2", "skin1.A3", "skin1.A4")
+    assert r.sensor_names[-2:] == ("skin1.S5", "skin1.S6")
+    r2 = build_robot("skin-2seg")
+    assert (r2.n_actuators, r2.n_sensors) == (8, 12)
+    assert [s.material.name for s in r2.params.segments] == ["smoothsil935", "dragonskin10"]
+    rt = build_robot("skin-twist")
+    assert (rt.n_actuators, rt.n_sensors) == (8, 12) and rt.actuator_rest_lengths_m[0] == 0.140
+    with pytest.raises(ValueError):
+        preset_params("skin-1seg", material="granite")
+    with pytest.raises(ValueError):
+        r.set_pressures_pa([0, 0])
+
+
+def test_rest_state_and_lengths(ds):
+    (k1, k2, lam, al), = ds.segment_states()
+    assert abs(k1) < 0.02 and abs(k2) < 0.02 and abs(al) < 1e-6
+    assert 0.99 < lam < 1.0  # the pre-strained sensors compress the segment a little
+    la = ds.actuator_lengths_m()
+    ls = ds.sensor_lengths_m()
+    assert np.allclose(ls[:4], la)  # pairs share one length (eq. 8.27)
+    assert np.all((0.097 < la) & (la < 0.1))  # path 100 mm less the interface spring's stretch
+    assert np.all((0.085 < ls[4:]) & (ls[4:] < 0.0895))  # 2 pi 18.6 mm - 27.5 mm - Delta_skin
+    assert ds.buckling_warnings() == []
+
+
+def test_equilibrium_is_deterministic_and_seeded():
+    def states(seed):
+        r = build_robot("skin-2seg", rng=np.random.default_rng(seed))
+        r.set_pressures_pa(np.array([20, 0, 0, 5, 0, 10, 0, 0]) * PSI_PA)
+        r.equilibrate()
+        return np.array(r.segment_states()), r.sensor_capacitances_f()
+    a, ca = states(5)
+    b, cb = states(5)
+    c, cc = states(6)
+    assert np.array_equal(a, b) and np.array_equal(ca, cb)
+    assert not np.array_equal(ca, cc)
+    # the equilibrium is a fixed point of the load-to-state map
+    r = build_robot("skin-2seg", rng=np.random.default_rng(5))
+    r.set_pressures_pa(np.array([20, 0, 0, 5, 0, 10, 0, 0]) * PSI_PA)
+    r.equilibrate()
+    ev = r._evaluate(r._q)
+    assert np.abs(ev["q_pred"] - r._q).max() < 1e-6
+
+
+def test_bending_directions_follow_chapter_7_labels():
+    # eqs. 7.1, 7.6, 7.7: actuator 4 makes kappa_x > 0 (sensor 2 lengthens, 4 shortens), 2 makes
+    # kappa_x < 0, 3 makes kappa_y > 0 (sensor 1 lengthens), 1 makes kappa_y < 0
+    r = build_robot("skin-1seg")
+    l0 = r.sensor_lengths_m().copy()
+    for i, (sx, sy) in enumerate(((0, -1), (-1, 0), (0, 1), (1, 0))):
+        p = np.zeros(4)
+        p[i] = 20 * PSI_PA
+        r.set_pressures_pa(p)
+        r.equilibrate()
+        kx, ky = r.curvatures_xy_per_m()[0]
+        k = math.hypot(kx, ky)
+        assert k > 1.0
+        assert (kx / k, ky / k) == pytest.approx((sx, sy), abs=0.02)
+        dl = r.sensor_lengths_m() - l0
+        assert dl[i] < 0 and dl[(i + 2) % 4] > 0
+        assert abs(r.segment_states()[0][3]) < 1e-9  # the parallel skin does not twist
+
+
+def curvature_sweep(material, psis, radius=0.015, sensors="ch8", model="polynomial"):
+    r = build_robot("skin-1seg", material=material, radius_m=radius, sensors=sensors, actuator_model=model)
+    out = []
+    for psi in psis:
+        r.set_pressures_pa([psi * PSI_PA, 0, 0, 0])
+        r.equilibrate()
+        out.append(math.hypot(*r.curvatures_xy_per_m()[0]))
+    return np.array(out)
+
+
+def test_curvature_vs_pressure_fig_8_12_conditions():
+    # r = 15 mm, parallel skin 1, actuator 1 from 10 to 25 psi (sect. 8.4.3)
+    psis = np.arange(10.0, 25.1, 2.5)
+    k = {m: curvature_sweep(m, psis) for m in ("ecoflex0050", "dragonskin10", "smoothsil935")}
+    for m, v in k.items():
+        assert np.all(np.diff(v) > 0), m
+    assert np.all(k["ecoflex0050"] > k["dragonskin10"]) and np.all(k["dragonskin10"] > k["smoothsil935"])
+    assert 2.0 < k["dragonskin10"][-1] < 4.5  # the 4 m^-1 spiral of Fig. 8.13 saturates
+    assert 1.5 < k["smoothsil935"][-1] < k["dragonskin10"][-1]
+    # Chou-Hannaford overestimates the force (appendix C.1): more curvature at the same pressure
+    ch = curvature_sweep("dragonskin10", [15.0], model="chou-hannaford")
+    assert ch[0] > k["dragonskin10"][2]
+
+
+def learned_kb(robot, r=0.0175, lseg=0.100):
+    """Chapter 7's learning sequence (sect. 7.4.2): each actuator at 15.0, 18.5, 22.0 psi, Kb = r F / kappa
+    (eq. 7.2) with F from the actuator's polynomial (eq. 7.3 = eq. 8.6) at l_a = l_seg (1 - kappa r)
+    (eqs. 7.6), kappa from the camera (true state)."""
+    est = []
+    for i in range(4):
+        for psi in (15.0, 18.5, 22.0):
+            p = np.zeros(robot.n_actuators)
+            p[i] = psi * PSI_PA
+            robot.set_pressures_pa(p)
+            robot.equilibrate()
+            k = math.hypot(*robot.curvatures_xy_per_m()[0])
+            est.append(r * poly(P1[i], psi * PSI_PA, lseg * (1 - k * r)) / k)
+    robot.set_pressures_pa(np.zeros(robot.n_actuators))
+    robot.equilibrate()
+    return float(np.mean(est))
+
+
+def test_learned_bending_stiffness_near_the_thesis_values():
+    kb_ds = learned_kb(build_robot("skin-1seg", material="dragonskin10"))
+    kb_ss = learned_kb(build_robot("skin-1seg", material="smoothsil935"))
+    # seed sect. 7.4.2: 65 +- 4 and 105 +- 7 kN mm^2 (1 kN mm^2 = 1e-3 N m^2); E I is 19.5 and 39.5
+    assert kb_ds == pytest.approx(65e-3, rel=0.25)
+    assert kb_ss == pytest.approx(105e-3, rel=0.25)
+    assert kb_ss > kb_ds
+
+
+def test_gravity_of_the_top_segment_raises_the_bottom_segments_learned_stiffness():
+    kb_single = learned_kb(build_robot("skin-1seg", material="smoothsil935"))
+    kb_bottom = learned_kb(build_robot("skin-2seg"))  # actuators 1-4 are the bottom (Smooth-Sil) skin's
+    assert kb_bottom > kb_single  # sect. 7.4.3: 105 -> 140 kN mm^2
+
+
+def test_twisting_skin_twists_where_the_parallel_skin_does_not():
+    r = build_robot("skin-twist")
+    r.set_pressures_pa(np.array([1, 0, 1, 0, 1, 0, 1, 0]) * 25 * PSI_PA)
+    r.equilibrate()
+    right = [s[3] for s in r.segment_states()]
+    r.set_pressures_pa(np.array([0, 1, 0, 1, 0, 1, 0, 1]) * 25 * PSI_PA)
+    r.equilibrate()
+    left = [s[3] for s in r.segment_states()]
+    assert all(a < -0.2 for a in right) and all(a > 0.2 for a in left)
+    # the counter-twist gait of sect. 8.5.3: segments twist opposite ways
+    r.set_pressures_pa(np.array([1, 0, 1, 0, 0, 1, 0, 1]) * 25 * PSI_PA)
+    r.equilibrate()
+    a1, a2 = (s[3] for s in r.segment_states())
+    assert a1 < -0.2 and a2 > 0.2
+    p = build_robot("skin-1seg", material="ecoflex0050")
+    p.set_pressures_pa(np.array([1, 0, 1, 0]) * 25 * PSI_PA)
+    p.equilibrate()
+    assert abs(p.segment_states()[0][3]) < 1e-9
+
+
+def test_circular_spiral_under_feedforward_saturates():
+    # eqs. 7.5-7.7 with Kb = 65 kN mm^2 along kappa in [0, 4] m^-1, phi in [0, 4 pi] (sect. 8.5.2),
+    # pressures clamped at the regulators' 25 psi
+    r = build_robot("skin-1seg", material="smoothsil935")
+    kb, rad, lseg, pmax = 65e-3, 0.0175, 0.100, 25 * PSI_PA
+    ach, sat = [], []
+    n = 400
+    for j in range(n + 1):
+        s = j / n
+        kd, ph = 4.0 * s, 4 * math.pi * s
+        kx, ky = kd * math.cos(ph), kd * math.sin(ph)
+        la = [lseg * (1 + ky * rad), lseg * (1 + kx * rad), lseg * (1 - ky * rad), lseg * (1 - kx * rad)]
+        f = [max(0.0, -ky) * kb / rad, max(0.0, -kx) * kb / rad, max(0.0, ky) * kb / rad, max(0.0, kx) * kb / rad]
+        p = []
+        for i in range(4):
+            c0, c1, c2, c3, c4 = P1[i]
+            pi_ = (f[i] - c0 - c2 * la[i] - c4 * la[i] ** 2) / (c1 + c3 * la[i]) if f[i] > 0 else 0.0
+            p.append(min(max(pi_, 0.0), pmax))
+        r.set_pressures_pa(p)
+        for _ in range(15):
+            r.step(0.01)  # 6 s per turn of the spiral... 60 s in all
+        ach.append(math.hypot(*r.curvatures_xy_per_m()[0]))
+        sat.append(max(p) >= pmax)
+    ach = np.array(ach)
+    sat = np.array(sat)
+    assert ach[: n // 4].max() < 2.0 and sat[-n // 8:].mean() > 0.5  # pressures hit their limit late
+    plateau = ach[sat]
+    assert plateau.max() < 4.0 and plateau.std() < 0.25 * plateau.mean()  # it cannot bend further
+
+
+def test_first_order_approach_in_time_and_quiet_steps():
+    r = build_robot("skin-1seg")
+    r.set_pressures_pa([0, 0, 0, 20 * PSI_PA])
+    goal = build_robot("skin-1seg")
+    goal.set_pressures_pa([0, 0, 0, 20 * PSI_PA])
+    goal.equilibrate()
+    kgoal = goal.curvatures_xy_per_m()[0][0]
+    tau = r.params.time_constant_s
+    trace = []
+    for _ in range(int(round(10 * tau / 0.002))):
+        r.step(0.002)
+        trace.append(r.curvatures_xy_per_m()[0][0])
+    trace = np.array(trace)
+    frac_at_tau = trace[int(round(tau / 0.002)) - 1] / kgoal
+    assert 0.55 < frac_at_tau < 0.95  # ~1 - 1/e, faster where the actuator's load stiffens the mode
+    assert trace.max() < 1.005 * kgoal  # no overshoot to speak of (the 10 ms hold of the loads' state dependence)
+    assert trace[-1] == pytest.approx(kgoal, rel=1e-3)
+    # settled: a step costs no evaluation
+    for _ in range(200):
+        r.step(0.01)
+    assert r.settled
+    ev = r._ev
+    r.step(0.01)
+    assert r._ev is ev
+    # dt independence: 2 ms vs 10 ms steps end at the same state
+    a, b = build_robot("skin-1seg"), build_robot("skin-1seg")
+    for x, dt in ((a, 0.002), (b, 0.01)):
+        x.set_pressures_pa([0, 12 * PSI_PA, 0, 0])
+        for _ in range(int(round(0.2 / dt))):
+            x.step(dt)
+    assert a.curvatures_xy_per_m()[0][0] == pytest.approx(b.curvatures_xy_per_m()[0][0], rel=0.03)
+
+
+def test_buckling_is_reported():
+    r = build_robot("skin-1seg", material="ecoflex0050", radius_m=0.015, sensors="ch8")
+    assert r.buckling_warnings() == []
+    r.set_pressures_pa(np.full(4, 25 * PSI_PA))
+    r.equilibrate()
+    w = r.buckling_warnings()
+    assert len(w) == 1 and "eq. 8.31" in w[0] and "ecoflex0050" in w[0]
+
+
+def test_instruments():
+    r = build_robot("skin-1seg", rng=np.random.default_rng(2))
+    r.set_pressures_pa([18 * PSI_PA, 0, 0, 0])
+    r.equilibrate()
+    cam = Camera(r, np.random.default_rng(3))
+    shots = [cam.capture() for _ in range(200)]
+    ky = np.array([s["curvatures_xy_per_m"][0][1] for s in shots])
+    assert ky.mean() == pytest.approx(r.curvatures_xy_per_m()[0][1], abs=0.03) and 0.05 < ky.std() < 0.15
+    tip = r.tip_position_m()
+    assert tip[1] < 0 and 0.11 < tip[2] < 0.121  # bent towards -y, caps 2 x 10 mm + 100 mm
+    fx = TensileFixture(r.sensor("skin1.S1"))
+    c = [fx.stretch_to(l) for l in np.arange(0.095, 0.1201, 0.0025)]
+    assert np.all(np.diff(c) > 0) and np.allclose(np.diff(c), np.diff(c)[0], rtol=1e-9)  # linear in length
+    ruler = Ruler(r)
+    d = ruler.delta_skin_m()
+    assert d.shape == (1,) and 0.0 <= d[0] <= 0.003 and d[0] % 0.0005 == pytest.approx(0.0, abs=1e-12)
