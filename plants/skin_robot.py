@@ -88,12 +88,14 @@ import numpy as np
 
 from .capacitive_sensor import CapacitiveSensor, SensorParams, fabricate
 from .segment import MATERIALS, SegmentParams, segment_transform
+from .skin_instruments import Camera, Ruler, TensileFixture
 from .skin import (GL_NODES, GL_WEIGHTS, TABLE_C1, TABLE_C2, TABLE_C3, ChouHannafordActuator,
                    CircumferentialSensorSpec, PolynomialActuator, SkinParams, SubstrateParams,
                    balance_circumferential, balance_fast, balance_interfaces, curve_geometry, ogden_terms, parallel_skin, sensor_table,
                    skin_mckibben_params, twisting_skin)
 
-__all__ = ["SkinRobotParams", "SkinRobot", "preset_params", "build_robot", "PRESETS"]
+__all__ = ["SkinRobotParams", "SkinRobot", "preset_params", "build_robot", "PRESETS", "SKIN_PRESETS", "Camera",
+           "Ruler", "TensileFixture"]
 
 PSI_PA = 6894.757293168
 
@@ -138,9 +140,9 @@ class SkinRobot:
     """The assembled robot (see the module docstring)."""
 
     MAX_FACTOR = 0.25
-    GRAVITY_REFRESH = np.array([0.02, 0.02, 2e-5, 2e-4])
+    GRAVITY_REFRESH = np.array([0.05, 0.05, 5e-5, 5e-4])
     """State change (kappa m^-1, lambda, alpha rad) after which the weights' loads are recomputed while
-    the robot moves (their moment then errs by < 3e-3 m^-1 of curvature); settled states and
+    the robot moves (their moment then errs by < 7e-3 m^-1 of curvature); settled states and
     ``equilibrate`` always use loads of their own state."""
     TOL = np.array([1e-6, 1e-6, 1e-9, 1e-8])  # convergence of (kappa_e1, kappa_e2 m^-1, lambda, alpha rad)
 
@@ -668,6 +670,36 @@ class SkinRobot:
         """C = C0 l / l_init of each sensor (F)."""
         return self.sensor_lengths_m() * self._c_per_m
 
+    def sensor_skin(self, sensor: int) -> int:
+        """Index of the skin (= segment) a sensor belongs to."""
+        return int(self.sensor_names[sensor].split(".")[0][4:]) - 1
+
+    def actuator_force_n(self, actuator: int, pressure_pa: float, length_m: float) -> float:
+        """An actuator's own force law (eq. 8.5 or 8.6) at a pressure and length: what a load cell
+        reads with the actuator held loose in a fixture (sect. 7.3.2)."""
+        j = int(self._act_index[actuator])
+        si, k = divmod(j, self._M)
+        return float(self.params.skins[si].interfaces[k].actuator.force_n(pressure_pa, length_m))
+
+    def check_loose_sensor_length(self, sensor: int, length_m: float) -> None:
+        """Refuse a fixture length a sensor cannot be held at (not positive, or past 1.8 x its designed
+        length, beyond the seed's largest characterisation stretch of 1.46 x)."""
+        s = self._sensors[sensor]
+        if not (0.0 < length_m <= 1.8 * s.params.initial_length_m):
+            raise ValueError(f"{self.sensor_names[sensor]}: cannot hold a {s.params.initial_length_m * 1e3:.0f} mm "
+                             f"sensor at {length_m * 1e3:.1f} mm")
+
+    def loose_sensor_capacitance_f(self, sensor: int, length_m: float) -> float:
+        """Capacitance of a sensor held loose at a length (the Instron of sect. 7.3.1 / C.3.4); a stretch
+        beyond any before grows its plastic set (eq. 8.8), which the skin then feels."""
+        self.check_loose_sensor_length(sensor, length_m)
+        s = self._sensors[sensor]
+        if length_m > s.max_length_m:
+            s.set_length_m(length_m)
+            self._max_seen = np.array([x.max_length_m for x in self._sensors])
+            self._refresh_sensor_lengths()
+        return s.capacitance_f(length_m)
+
     def sensor(self, name: str) -> CapacitiveSensor:
         """The sensor object (its fabricated parameters and stretch history)."""
         return self._sensors[self.sensor_names.index(name)]
@@ -765,6 +797,7 @@ def _twisting(skin: str, model: str, length_m: float) -> SkinParams:
 
 
 PRESETS = ("skin-1seg", "skin-2seg", "skin-twist")
+SKIN_PRESETS = PRESETS
 
 
 def preset_params(name: str, material: str = "dragonskin10", radius_m: float | None = None,

@@ -32,6 +32,7 @@ def test_presets_shapes_and_names():
     assert r.sensor_names[-2:] == ("skin1.S5", "skin1.S6")
     r2 = build_robot("skin-2seg")
     assert (r2.n_actuators, r2.n_sensors) == (8, 12)
+    assert [r2.sensor_skin(i) for i in range(12)] == [0] * 6 + [1] * 6
     assert [s.material.name for s in r2.params.segments] == ["smoothsil935", "dragonskin10"]
     rt = build_robot("skin-twist")
     assert (rt.n_actuators, rt.n_sensors) == (8, 12) and rt.actuator_rest_lengths_m[0] == 0.140
@@ -253,6 +254,16 @@ def test_instruments():
     fx = TensileFixture(r.sensor("skin1.S1"))
     c = [fx.stretch_to(l) for l in np.arange(0.095, 0.1201, 0.0025)]
     assert np.all(np.diff(c) > 0) and np.allclose(np.diff(c), np.diff(c)[0], rtol=1e-9)  # linear in length
+    # the rig's fixture calls: loose capacitance (plastic set grows past the pre-stretch), load cell
+    assert r.sensor_skin(5) == 0
+    c0 = r.loose_sensor_capacitance_f(0, 0.100)
+    assert c0 == pytest.approx(r.sensor("skin1.S1").capacitance_f(0.100))
+    l0 = r.sensor("skin1.S1").natural_length_m
+    r.loose_sensor_capacitance_f(0, 0.130)
+    assert r.sensor("skin1.S1").natural_length_m > l0
+    with pytest.raises(ValueError):
+        r.check_loose_sensor_length(0, 0.2)
+    assert r.actuator_force_n(0, 25 * PSI_PA, 0.1) == pytest.approx(15.0290, rel=1e-4)
     ruler = Ruler(r)
     d = ruler.delta_skin_m()
     assert d.shape == (1,) and 0.0 <= d[0] <= 0.003 and d[0] % 0.0005 == pytest.approx(0.0, abs=1e-12)
