@@ -9,7 +9,11 @@ the pneumatic bench; `[[ads1115]]` (`name`, `address`, `vdd_v`) and `[[beam]]` (
 `prismatic`, `nonprismatic` or `nonhomogeneous`; `ads1115`: the converter its gauges feed;
 `left_pin`, `right_pin`: the Uno PWM pins of its coils' drivers; `left_ain`, `right_ain`: the
 converter inputs of its gauges; `overheat_c`: the coil temperature reported as overheating) for
-the SMA beams of seed chapter 4.
+the SMA beams of seed chapter 4; `[[skin_robot]]` (`name`, `preset`: `skin-1seg`, `skin-2seg` or
+`skin-twist`; `material`: the segment elastomer of `skin-1seg`), `[[capsensor]]` (`name`,
+`address`, `robot`, `sensor`: the robot's sensor index) and, on `[[actuator]]`, `robot` and
+`robot_actuator` (the robot's actuator whose length the chamber takes) for the robotic skins of
+seed chapters 6-8.
 Built-in rigs ship in `firmware_sim/rigs/` and are named without the suffix (`regulator-bench`).
 
 Overrides (`softloop-emu RIG --set KEY=VALUE`, `softloop://RIG?KEY=VALUE`) name a parameter:
@@ -42,13 +46,20 @@ from firmware_sim.ads1115 import ADS1115
 from firmware_sim.arduino.pins import PWM_FREQUENCY_HZ
 from firmware_sim.arduino.uno import Sketch, Uno
 from firmware_sim.beam_link import AngleJigControl, AngleScaleReader, BeamLink
+from firmware_sim.capacitive_board import CIRCUIT, CapacitiveBoard, SkinHarness
 from firmware_sim.pic_regulator import PROFILES, PicRegulator
 from firmware_sim.pneumatic_link import PneumaticLink
+from firmware_sim.skin_link import (ActuatorFixtureControl, CameraControl, RulerControl, SkinLink,
+                                    TensileFixtureControl)
 from firmware_sim.sma_driver import SmaDriver
 from firmware_sim.strain_conditioner import StrainConditioner
 from plants.beam import BEAMS, Beam
 from plants.mckibben import McKibben, McKibbenParams
 from plants.pneumatics import ChannelParams, PneumaticPlant
+from plants.segment import MATERIALS
+from plants.skin import skin_mckibben_params
+from plants.skin_instruments import Camera, Ruler
+from plants.skin_robot import SKIN_PRESETS, build_robot
 
 RIG_DIR = Path(__file__).with_name("rigs")
 SKETCH_PACKAGE = "firmware_sim.sketches"
@@ -72,12 +83,15 @@ DEVICES = {
                   "tube_length_m": (float, 0.30), "tube_bore_m": (float, 0.0032),
                   "sensor": (str, "030PD")},
     "actuator": {"name": (str, None), "rest_length_m": (float, 0.09), "diameter_m": (float, 0.01),
-                 "load_n": (float, 0.0)},
+                 "load_n": (float, 0.0), "robot": (str, ""), "robot_actuator": (int, -1)},
     # seed ch. 4: ADDR to GND (0x48); drivers on the Timer0 pins 5 and 6 (the "1kHz signal" of 4.5.2)
     "ads1115": {"name": (str, None), "address": (int, 0x48), "vdd_v": (float, 5.0)},
     "beam": {"name": (str, None), "type": (str, "prismatic"), "ads1115": (str, None),
              "left_pin": (int, 5), "right_pin": (int, 6), "left_ain": (int, 0), "right_ain": (int, 1),
              "overheat_c": (float, 150.0)},
+    # seed ch. 7-8: the skins' segments and their capacitive sensor boards
+    "skin_robot": {"name": (str, None), "preset": (str, None), "material": (str, "dragonskin10")},
+    "capsensor": {"name": (str, None), "address": (int, None), "robot": (str, None), "sensor": (int, None)},
 }
 
 
@@ -308,6 +322,29 @@ def _check(cfg: dict, loc: _Locator) -> None:
             if (b["ads1115"], b[k]) in used:
                 raise loc.error(f"{b['ads1115']} AIN{b[k]} is wired twice", "beam", i, k)
             used[(b["ads1115"], b[k])] = b["name"]
+    robots = {r["name"] for r in cfg["skin_robot"]}
+    for i, r in enumerate(cfg["skin_robot"]):
+        if r["preset"] not in SKIN_PRESETS:
+            raise loc.error(f"unknown skin robot preset {r['preset']!r} (known: {', '.join(SKIN_PRESETS)})",
+                            "skin_robot", i, "preset")
+        if r["material"] not in MATERIALS:
+            raise loc.error(f"unknown segment material {r['material']!r} (known: {', '.join(MATERIALS)})",
+                            "skin_robot", i, "material")
+    for i, a in enumerate(cfg["actuator"]):
+        if a["robot"] and a["robot"] not in robots:
+            raise loc.error(f"actuator {a['name']!r} belongs to unknown skin robot {a['robot']!r}",
+                            "actuator", i, "robot")
+        if a["robot"] and a["robot_actuator"] < 0:
+            raise loc.error(f"actuator {a['name']!r} of robot {a['robot']!r} needs robot_actuator (0, 1, ...)",
+                            "actuator", i, "robot")
+    for i, c in enumerate(cfg["capsensor"]):
+        if not 0 <= c["address"] <= 0x7F:
+            raise loc.error(f"I2C address {c['address']} is not 7-bit (0..127)", "capsensor", i, "address")
+        if c["robot"] not in robots:
+            raise loc.error(f"capsensor {c['name']!r} reads unknown skin robot {c['robot']!r}",
+                            "capsensor", i, "robot")
+        if c["sensor"] < 0:
+            raise loc.error(f"sensor must be a sensor index >= 0, got {c['sensor']}", "capsensor", i, "sensor")
     if not cfg["bus"]["clock_hz"] > 0:
         raise loc.error("clock_hz must be positive", "bus", None, "clock_hz")
 
@@ -351,6 +388,9 @@ class Rig:
     adcs: dict[str, ADS1115] = field(default_factory=dict)
     beams: dict[str, Beam] = field(default_factory=dict)
     beam_links: dict[str, BeamLink] = field(default_factory=dict)
+    skin_robots: dict[str, Any] = field(default_factory=dict)
+    skin_links: dict[str, SkinLink] = field(default_factory=dict)
+    capsensors: dict[str, CapacitiveBoard] = field(default_factory=dict)
     #: the rig's ground-truth instruments (reached by tests and calibration, never through the port)
     instruments: dict[str, Any] = field(default_factory=dict)
     started: bool = field(default=False)
@@ -373,6 +413,8 @@ class Rig:
         self.uno.power_on()
         if self.link is not None:
             self.link.start()
+        for link in self.skin_links.values():
+            link.start()
 
     def describe(self) -> dict:
         cfg = self.config
@@ -401,6 +443,13 @@ class Rig:
                              "right": {"pin": b["right_pin"], "driver": "sma-current-driver"}},
                    "gauges": {"left": {"ain": b["left_ain"]}, "right": {"ain": b["right_ain"]}},
                    "overheat_c": b["overheat_c"]} for b in cfg["beam"]),
+                *({"name": r["name"], "kind": "skin-robot", "preset": r["preset"], "material": r["material"],
+                   "actuators": list(self.skin_robots[r["name"]].actuator_names),
+                   "sensors": list(self.skin_robots[r["name"]].sensor_names)} for r in cfg["skin_robot"]),
+                *({"name": c["name"], "kind": "capacitive-board", "address": c["address"],
+                   "address_hex": f"0x{c['address']:02X}", "robot": c["robot"],
+                   "sensor": self.skin_robots[c["robot"]].sensor_names[c["sensor"]]}
+                  for c in cfg["capsensor"]),
             ],
             "instruments": sorted(self.instruments),
         }
@@ -422,9 +471,7 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
         except DuplicateAddress as e:
             raise RigError(f"{path}:{r['_line']}: {e}") from None
         regulators[r["name"]] = board
-    actuators = {a["name"]: McKibben(McKibbenParams(rest_length_m=a["rest_length_m"],
-                                                     rest_diameter_m=a["diameter_m"]), load_n=a["load_n"])
-                 for a in cfg["actuator"]}
+    actuators = {a["name"]: McKibben(_actuator_params(a), load_n=a["load_n"]) for a in cfg["actuator"]}
     plant = link = None
     if regulators:
         order = list(actuators)
@@ -436,7 +483,77 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
         link = PneumaticLink(sim, plant, list(regulators.values()))
     rig = Rig(cfg["name"], path, cfg, sim, bus, uno, regulators, actuators, plant, link)
     _build_beams(rig, cfg, path, trace)
+    _build_skins(rig, cfg, path)
     return rig
+
+
+def _build_skins(rig: Rig, cfg: dict, path: Path) -> None:
+    """The robotic skins of seed chapters 6-8: a robot per `[[skin_robot]]`, its actuators' lengths
+    imposed on the regulators' chambers, its sensors read by capacitive boards on the bus."""
+    seed = cfg["seed"]
+
+    def loc(kind: str, i: int) -> str:
+        return f"{path}:{cfg[kind][i]['_line']}"
+
+    for r in cfg["skin_robot"]:
+        robot = build_robot(r["preset"], material=r["material"], rng=device_rng(seed, r["name"]))
+        wired = {a["robot_actuator"]: (i, a) for i, a in enumerate(cfg["actuator"]) if a["robot"] == r["name"]}
+        for index, (i, a) in wired.items():
+            if index >= robot.n_actuators:
+                raise RigError(f"{loc('actuator', i)}: robot {r['name']!r} has actuators 0..{robot.n_actuators - 1}, "
+                               f"not {index}")
+        missing = [robot.actuator_names[k] for k in range(robot.n_actuators) if k not in wired]
+        if missing:
+            raise RigError(f"{path}: robot {r['name']!r} has actuators without a chamber: {', '.join(missing)}")
+        feeds = {reg["actuator"] for reg in cfg["regulator"]}
+        for index, (i, a) in wired.items():
+            if a["name"] not in feeds:
+                raise RigError(f"{loc('actuator', i)}: no regulator feeds actuator {a['name']!r}")
+        chambers = [rig.actuators[wired[k][1]["name"]] for k in range(robot.n_actuators)]
+        link = SkinLink(rig.sim, robot, chambers, rig.link)
+        rig.skin_robots[r["name"]] = robot
+        rig.skin_links[r["name"]] = link
+        harnesses: dict[int, SkinHarness] = {}
+        sensor_of_address: dict[int, int] = {}
+        taken: dict[int, str] = {}
+        for i, c in enumerate(cfg["capsensor"]):
+            if c["robot"] != r["name"]:
+                continue
+            if c["sensor"] >= robot.n_sensors:
+                raise RigError(f"{loc('capsensor', i)}: robot {r['name']!r} has sensors 0..{robot.n_sensors - 1}, "
+                               f"not {c['sensor']}")
+            if c["sensor"] in taken:
+                raise RigError(f"{loc('capsensor', i)}: sensor {c['sensor']} is read by both {taken[c['sensor']]} "
+                               f"and {c['name']}")
+            taken[c["sensor"]] = c["name"]
+            skin = robot.sensor_skin(c["sensor"])
+            harness = harnesses.setdefault(skin, SkinHarness(name=f"{r['name']}.skin{skin + 1}"))
+            # the robot draws each sensor's own fabrication spread: the board keeps the nominal gain
+            # (capacitive_board.py, "Per-board calibration spread")
+            board = CapacitiveBoard(rig.sim, link.capacitance_source(c["sensor"]), device_rng(seed, c["name"]),
+                                    c["address"], name=c["name"], harness=harness,
+                                    gain_ic_per_farad=CIRCUIT.gain_ic_per_farad)
+            try:
+                rig.bus.attach(board)
+            except DuplicateAddress as e:
+                raise RigError(f"{loc('capsensor', i)}: {e}") from None
+            rig.capsensors[c["name"]] = board
+            sensor_of_address[c["address"]] = c["sensor"]
+        actuator_of_address = {reg["address"]: k for reg in cfg["regulator"] for k in range(robot.n_actuators)
+                               if wired[k][1]["name"] == reg["actuator"]}
+        suffix = "" if len(cfg["skin_robot"]) == 1 else f".{r['name']}"
+        rig.instruments[f"tensile_fixture{suffix}"] = TensileFixtureControl(link, sensor_of_address)
+        rig.instruments[f"actuator_fixture{suffix}"] = ActuatorFixtureControl(link, actuator_of_address)
+        rig.instruments[f"camera{suffix}"] = CameraControl(Camera(robot, rng=device_rng(seed, f"{r['name']}.camera")))
+        rig.instruments[f"ruler{suffix}"] = RulerControl(Ruler(robot, rng=device_rng(seed, f"{r['name']}.ruler")))
+
+
+def _actuator_params(a: dict) -> McKibbenParams:
+    """A skin's actuator is the skins' 1/4 in braid McKibben (theta0 30 deg, appendix C.1), so the
+    chamber takes every length its robot imposes; the others are the bench's (Fig. D.4)."""
+    if a["robot"]:
+        return replace(skin_mckibben_params(a["rest_length_m"]), rest_diameter_m=a["diameter_m"])
+    return McKibbenParams(rest_length_m=a["rest_length_m"], rest_diameter_m=a["diameter_m"])
 
 
 def _build_beams(rig: Rig, cfg: dict, path: Path, trace: Callable[[dict], None] | None) -> None:

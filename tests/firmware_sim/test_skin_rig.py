@@ -1,0 +1,188 @@
+"""The robotic-skin rigs of seed chapters 6-8: regulators' chambers <-> skin robot <-> capacitive boards."""
+
+import pytest
+
+from bus.clock import MS, S
+from firmware_sim.pic_regulator import REG
+from firmware_sim.rig import RigError, build_rig
+from firmware_sim.skin_link import LENGTH_EPS_M
+
+RIGS = ["skin-1seg", "skin-2seg", "skin-twist"]
+
+
+def started(name="skin-1seg", **overrides):
+    rig = build_rig(name, {k: str(v) for k, v in overrides.items()})
+    rig.start()
+    return rig
+
+
+def read_count(rig, address):
+    """A 2-byte read as the lab's driver does it; returns the board's previous count."""
+    bus = rig.bus
+    bus.start()
+    ack, _ = bus.address(address, read=True)
+    assert ack
+    hi, _ = bus.read(True)
+    lo, _ = bus.read(False)
+    bus.stop()
+    return hi * 256 + lo
+
+
+def settled_count(rig, address):
+    read_count(rig, address)                    # starts a measurement of the present length
+    rig.sim.run(until=rig.sim.now + 20 * MS)    # longer than any measurement (8.2 ms)
+    return read_count(rig, address)
+
+
+def write_registers(rig, address, index, *values):
+    bus = rig.bus
+    bus.start()
+    bus.address(address, read=False)
+    for b in (index, *values):
+        bus.write(b)
+    bus.stop()
+
+
+def manual(rig, address, state):
+    """Manual mode and a valve state (0 release, 1 hold, 2 inflate), written as the host would."""
+    write_registers(rig, address, REG["OPERATION_MODE"], 1)
+    write_registers(rig, address, REG["DESIRED_STATE"], state)
+
+
+INFLATE, HOLD = 2, 1
+
+
+@pytest.mark.parametrize("name", RIGS)
+def test_builtin_skin_rigs_build_and_describe(name):
+    rig = started(name)
+    robot = rig.skin_robots["robot"]
+    d = rig.describe()
+    kinds = [x["kind"] for x in d["devices"]]
+    assert kinds.count("capacitive-board") == robot.n_sensors
+    assert kinds.count("pic-regulator") == robot.n_actuators
+    assert {"tensile_fixture", "actuator_fixture", "camera", "ruler"} <= set(d["instruments"])
+    # every chamber takes its actuator's length from the robot
+    for chamber, length in zip(rig.skin_links["robot"].chambers, robot.actuator_lengths_m()):
+        assert chamber.imposed_length_m == pytest.approx(length, abs=LENGTH_EPS_M)
+
+
+def test_material_is_a_bare_rig_parameter():
+    rig = build_rig("skin-1seg", {"material": "smoothsil935"})
+    assert rig.config["skin_robot"][0]["material"] == "smoothsil935"
+    with pytest.raises(RigError, match="unknown segment material 'rubber'"):
+        build_rig("skin-1seg", {"material": "rubber"})
+
+
+def test_inflating_actuator_1_shortens_the_sensor_under_it_and_the_board_reads_it():
+    rig = started()
+    robot = rig.skin_robots["robot"]
+    run = lambda s: rig.sim.run(until=rig.sim.now + int(s * S))  # noqa: E731
+    run(1.0)
+    before = settled_count(rig, 20)
+    l_before = robot.sensor_lengths_m()[0]
+    manual(rig, 10, INFLATE)                    # regulator 10 fills actuator 1 (over sensor 1)
+    run(0.5)
+    manual(rig, 10, HOLD)
+    run(2.0)
+    assert rig.actuators["skin1.a1"].pressure_pa > 20e3
+    kx, ky = robot.curvatures_xy_per_m()[0]
+    assert abs(ky) > 0.3                        # actuator 1 bends the segment about x (eq. 7.1b)
+    assert robot.sensor_lengths_m()[0] < l_before - 1e-3
+    after = settled_count(rig, 20)
+    assert after < before - 150                 # ~190 IC/mm (Tables C.4-C.5)
+
+
+def test_tensile_fixture_holds_a_loose_sensor_and_the_count_is_linear_in_length():
+    rig = started()
+    fixture = rig.instruments["tensile_fixture"]
+    counts = []
+    lengths = [0.095, 0.1075, 0.120]            # 7.3.1: 95 to 120 mm
+    for length in lengths:
+        fixture.hold(21, length)
+        counts.append(settled_count(rig, 21))
+    a0 = (counts[2] - counts[0]) / ((lengths[2] - lengths[0]) * 1e3)
+    assert 140 < a0 < 240                       # IC/mm, Tables C.4-C.5 (152-228) with noise
+    mid = (counts[0] + counts[2]) / 2
+    assert counts[1] == pytest.approx(mid, abs=20)
+    fixture.release()
+    free = settled_count(rig, 21)
+    assert abs(free - counts[0]) > 50           # back on the segment, at its own length
+    with pytest.raises(ValueError, match="no capacitive board at I2C address 99"):
+        fixture.hold(99, 0.1)
+
+
+def test_actuator_fixture_reads_a_force_that_grows_with_pressure():
+    rig = started()
+    fixture = rig.instruments["actuator_fixture"]
+    fixture.hold(11, 0.100)                     # the actuator regulator 11 fills, held at 100 mm
+    assert rig.actuators["skin1.a2"].length_m == pytest.approx(0.100)
+    f0 = fixture.force_n()
+    manual(rig, 11, INFLATE)
+    rig.sim.run(until=rig.sim.now + int(0.3 * S))
+    manual(rig, 11, HOLD)
+    rig.sim.run(until=rig.sim.now + int(1.0 * S))
+    assert rig.actuators["skin1.a2"].length_m == pytest.approx(0.100)   # the robot no longer moves it
+    assert fixture.force_n() > f0 + 5.0
+    fixture.release()
+    rig.sim.run(until=rig.sim.now + int(0.1 * S))
+    robot_len = rig.skin_robots["robot"].actuator_lengths_m()[1]
+    assert rig.actuators["skin1.a2"].length_m == pytest.approx(robot_len, abs=LENGTH_EPS_M)
+
+
+def test_camera_and_ruler_speak_the_hosts_format():
+    rig = started("skin-2seg")
+    shot = rig.instruments["camera"].capture()
+    assert len(shot["segments"]) == 2 and set(shot["segments"][0]) == {"kx_per_m", "ky_per_m"}
+    assert len(shot["tip_m"]) == 3
+    ruler = rig.instruments["ruler"]
+    assert ruler.delta_skin_m(1) >= 0.0 and ruler.delta_skin_m(2) >= 0.0
+    with pytest.raises(ValueError, match="skins 1..2"):
+        ruler.delta_skin_m(3)
+
+
+SKIN = """name = "s"
+seed = 1
+[[skin_robot]]
+name = "robot"
+preset = "skin-1seg"
+""" + "".join(f"""
+[[regulator]]
+name = "r{k}"
+address = {10 + k}
+actuator = "a{k}"
+
+[[actuator]]
+name = "a{k}"
+rest_length_m = 0.12
+diameter_m = 0.00635
+robot = "robot"
+robot_actuator = {k}
+""" for k in range(4)) + """
+[[capsensor]]
+name = "c0"
+address = 20
+robot = "robot"
+sensor = 0
+"""
+
+
+@pytest.mark.parametrize("change, msg", [
+    (('preset = "skin-1seg"', 'preset = "skin-9seg"'), r"rig.toml:5: unknown skin robot preset 'skin-9seg'"),
+    (("sensor = 0", "sensor = 6"), r"rig.toml:\d+: robot 'robot' has sensors 0..5, not 6"),
+    (('robot = "robot"\nsensor', 'robot = "robo"\nsensor'), r"rig.toml:\d+: capsensor 'c0' reads unknown skin robot"),
+    (("robot_actuator = 3", "robot_actuator = 2"), r"robot 'robot' has actuators without a chamber: skin1.A4"),
+    (("robot_actuator = 3", "robot_actuator = 7"), r"rig.toml:\d+: robot 'robot' has actuators 0..3, not 7"),
+    (("address = 20", "address = 13"), r"rig.toml:\d+: .*13"),
+])
+def test_broken_skin_rig_files_name_file_and_line(tmp_path, change, msg):
+    path = tmp_path / "rig.toml"
+    path.write_text(SKIN.replace(*change))
+    with pytest.raises(RigError, match=msg):
+        build_rig(str(path))
+
+
+def test_a_good_hand_written_skin_rig_builds(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text(SKIN)
+    rig = build_rig(str(path))
+    assert sorted(rig.bus.targets()) == [10, 11, 12, 13, 20]
