@@ -86,6 +86,21 @@ def test_open_loop_ramp_tracks_worse_than_the_step(bench):
 #: the prismatic beam then reaches only 29.3 deg at full current and the narrowed joint no longer
 #: jumps on the slow ramp (tests/plants/test_beam.py: full-current 30 deg in < 6.5 s, cooling
 #: returns the beam, snap-through), and c = 837 alone takes it to 30 deg in 7.4 s. Not changed.
+#: Second search (plant + PID offline, h recalibrated each time so Fig. 4.8 stays 0.76 N at 60 s):
+#: turns 20-29, c 600-837 J/(kg K), Clausius-Clapeyron 6-10 MPa/K, E_A 75-83 GPa, struts 14-22
+#: mN m/rad, kink 0.5-1.0 mN m. The prismatic beam's full-current authority and the jointed beams'
+#: hold stability pull the same knob the opposite way: both scale with the coils' (k_A - k_M) over
+#: the net structural stiffness (fewer turns: more reach, deeper falls). Best closed-loop set (26
+#: turns, c 837, E_A 83 GPa, h 85.3, struts 20, kink 0.6): steps 7.4 / 6.5 / 6.0 s, spreads 0.66 /
+#: 1.40 / 1.13 deg, energy 51 / 48 / 45 J, but the prismatic beam tops out at 34.5 deg at 0.7 A
+#: (27 deg only after 7.6 s, 30 deg after 8.1 s), its PWM-30 ramp ends 2.7 deg off the step and
+#: rises 10-90 % in 25.5 s, and the narrowed joint's ramp peak (0.037 rad/s) no longer beats the
+#: non-homogeneous beam's (0.047): five plant tests fail. No set in that space passes all of them
+#: (figures from the plant and host PID run offline, /tmp/bw-style, not through the rig). What is
+#: left is the model's structure, not its numbers: flat minor loops (a reversal inside a
+#: transformation must cross the whole 26 K gap) and a linear martensite with no detwinning
+#: plateau (the cold antagonist pulls 0.37 N at 30 deg: ~210 MPa surface shear, against
+#: Dynalloy's ~70 MPa tensile cooling-deformation stress), both stated assumptions in plants/sma.py.
 NOT_YET = {
     "nonprismatic": "issue 4: relay limit cycle under kp = 15: 25.9-32.2 deg about +30 (-32.1..-25.7 "
                     "about -30), never within +-10 %; the kink's -6 mN m/rad leaves 12 mN m/rad net "
