@@ -71,8 +71,9 @@ ACTUATOR_PRESSURES_PSI = (10.0, 15.0, 20.0, 25.0)
 ACTUATOR_LENGTHS_MM = tuple(110.0 - 2.5 * k for k in range(17))
 #: 7.4 (eq. 7.4): the polystyrene tabs' inextensible length
 TAB_LENGTH_M = 27.5e-3
-#: pressure counts as reached within this many psi of the set point (≈ 2 ADRESH counts)
-PRESSURE_BAND_PSI = 0.8
+#: pressure counts as reached when every reading of the last 0.5 s is within this many psi of the set
+#: point (the regulator's bang-bang limit cycle spans ±0.9 psi with the paper's half band of 2 counts)
+PRESSURE_BAND_PSI = 1.5
 
 
 # ---------------------------------------------------------------------------------------------
@@ -496,15 +497,28 @@ def _settle_pressure(firmata: Firmata, reg: Regulator, target_psi: float, *, tim
                                       f"{target_psi:g} psi within {timeout_s:g} s (reads {psi:.1f} psi)")
 
 
-def _mean_pressure_psi(firmata: Firmata, reg: Regulator, seconds: float) -> float:
+def _hold_reading(firmata: Firmata, reg: Regulator, name: str, fixture: "ActuatorFixture",
+                  seconds: float) -> tuple[float, float]:
+    """Mean pressure (psi) and force (N) over `seconds` of 10 ms pressure samples: the bang-bang
+    regulator's limit cycle moves both, so the load cell is read at every sample (an operator
+    reads it once)."""
+    forces = []
     with PressureStream(firmata, [reg.address], 10) as ps:
         samples = ps.run_for(seconds)
-    return float(np.mean([s.kpa for s in samples])) / psi_to_kpa(1.0)
+        if fixture.fixture is not None:
+            forces.append(fixture.force_n(name))
+            for _ in range(len(samples) - 1):
+                samples.append(ps.next())
+                forces.append(fixture.force_n(name))
+    if not forces:
+        forces.append(fixture.force_n(name))
+    return float(np.mean([s.kpa for s in samples])) / psi_to_kpa(1.0), float(np.mean(forces))
 
 
 def characterize_actuator(firmata: Firmata, reg: Regulator, name: str, fixture: ActuatorFixture, *,
                           pressures_psi: Sequence[float] = ACTUATOR_PRESSURES_PSI,
                           lengths_mm: Sequence[float] = ACTUATOR_LENGTHS_MM, settle_s: float = 0.3,
+                          average_s: float = 0.5,
                           progress: Callable[[str], None] = lambda s: None) -> ActuatorFit:
     """7.3.2 for one actuator: for each pressure, hold it from 110 mm down to 70 mm and read the force."""
     reg.ensure_present()
@@ -518,9 +532,10 @@ def characterize_actuator(firmata: Firmata, reg: Regulator, name: str, fixture: 
             _settle_pressure(firmata, reg, p)
             for l_mm in lengths_mm:
                 fixture.hold(reg.address, name, l_mm * 1e-3)
-                p_meas = _mean_pressure_psi(firmata, reg, settle_s)
-                fs.append(fixture.force_n(name))
+                _hold_reading(firmata, reg, name, fixture, settle_s)          # let the chamber settle
+                p_meas, f_meas = _hold_reading(firmata, reg, name, fixture, average_s)
                 ps.append(p_meas)
+                fs.append(f_meas)
                 ls.append(float(l_mm))
     finally:
         try:
