@@ -15,9 +15,11 @@ brackets of the fixed bone. Three beams (sect. 4.2.1, Fig. 4.2, appendix A.1.1):
 Moduli are the seed's (Smooth-Sil 935 536 kPa, Dragon Skin 10 Slow 265 kPa, sects. 6, 7.2; linear
 below 40 % strain). Two dimensions are not in the text and are chosen here: the joint's reduced width
 (5 mm, half the width) and which side of the 15 x 10 mm section lies in the bending plane: 10 mm.
-With 15 mm in the plane the prismatic span alone (17 mN m/rad) would be stiffer than the coils can
-bend to 30 deg (their net torque is ~15 mN m at zero angle and falls as they shorten), while the seed
-bends all three beams to +-30 deg (Fig. 4.10) and calls the structure "very deformable" (sect. 4.1).
+With 15 mm in the plane the prismatic span (17 mN m/rad) with the struts and gauges would need
+~17 mN m at 30 deg, about all the coils' net torque there (~21 mN m at zero angle with one coil fully
+austenitic, ~18 at 30 deg, falling as it shortens): the beam would only just reach 30 deg at full
+current, while the seed bends all three beams to +-30 deg (Fig. 4.10) and calls the structure "very
+deformable" (sect. 4.1).
 The bending stiffnesses of the span are then 7.6 (prismatic), 4.7 (non-prismatic) and 3.2 mN m/rad
 (non-homogeneous).
 
@@ -144,7 +146,7 @@ Why these terms:
 - *Struts*: the elastomer struts beside the joint (sect. 4.2.3, Fig. 4.3) as a linear rotational
   spring. Their stiffness is not given. 14 mN m/rad keeps every beam's net stiffness positive while a
   coil transforms (so none snaps between the stops under a constant current), yet lets the stiffest
-  (prismatic) beam reach 30 deg in 6 s at 0.7 A.
+  (prismatic) beam reach 30 deg in 5.7 s at 0.7 A.
 - *Zener creep*: silicone relaxes, and the open-loop steps drift (sect. 4.8: the closed-loop
   controllers "did not drift over time like some of the open-loop controllers"). Chapter 3 fits the
   Maxwell, Zener and Burgers models (eqs. 3.2-3.4) to the 3 h stress relaxation of Sylgard 184 and
@@ -181,16 +183,19 @@ Integration: linearly implicit Euler for the span angle with the restoring stiff
 outside's while held) and the damping taken implicitly, an implicit Coulomb update (stick when the
 free velocity change would reverse or stays below static friction), implicit creep of both Zener
 elements; the coils are stepped first with their lengths at the step's start. Stable at dt = 10 ms and
-beyond (the mechanical mode is ~4 Hz free, ~8 Hz held, the thermal time constant 2.75 s); pure float
+beyond (the mechanical mode is ~4 Hz free, ~8 Hz held, the thermal time constant 3.79 s); pure float
 arithmetic, ~5-6 us per step while anything moves or the jig holds the beam. A beam stuck at rest with both
 coils unpowered and fully martensitic is *quiet*: its forces cannot change, so a step only lets the
 coils cool and defers the creep (which cannot unstick it): ~1 us.
 
 With the defaults (dt = 10 ms, from cold): one coil at ``OPEN_LOOP_STEP_CURRENT_A`` (0.588 A) settles
-the prismatic / non-prismatic / non-homogeneous beams at 33.7 / 44.1 / 47.4 deg in 23.2 / 18.2 / 16.7 s
+the prismatic / non-prismatic / non-homogeneous beams at 43.0 / 51.0 / 52.7 deg in 17.7 / 15.0 / 14.4 s
 (2 % band; seed sect. 4.8: open-loop settling 7.5-42.3 s); a ramp to that current over 90 s shows no
-motion for 84 s (until 0.55 A) and then goes from 10 to 90 % of its final angle in 10-15 s (the
-activation threshold of sect. 4.8); 0.7 A bends them 30 deg in 5.9 / 4.8 / 4.4 s.
+motion for 78 s (until 0.51 A) and then goes from 10 to 90 % of its final angle in 10.5-13 s (the
+activation threshold of sect. 4.8); 0.7 A bends them 30 deg in 5.7 / 5.0 / 4.8 s and on to 42 / 50 /
+52 deg. The coils' de-twinning plateau (``plants.sma``) makes the cold antagonist pull ~0.12-0.16 N
+instead of stiffening elastically, and it keeps the stretch: after a pull one way and cooling, a beam
+rests 5-7 deg to that side until the other coil pulls.
 
 Instruments (outside the host link, seed sects. 4.5.1, 4.6): ``AngleScale`` (the printed scale: the
 scale angle plus reading noise, quantised to its divisions) and ``AngleJig`` (clamps the moving bone at
@@ -299,7 +304,7 @@ class BeamParams:
     strut_stiffness_nm_rad: float = 14e-3
     """Rotational stiffness of the elastomer struts beside the joint (sect. 4.2.3). Not given; sized so
     that no beam snaps between the stops while a coil transforms (its force then nearly constant),
-    yet the stiffest (prismatic) beam still reaches 30 deg at 0.7 A (in 5.9 s)."""
+    yet the stiffest (prismatic) beam still reaches 30 deg at 0.7 A (in 5.7 s)."""
 
     creep_fraction: float = SMOOTH_SIL_935_CREEP_FRACTION
     """Zener element of the bones' (the prismatic beam's) material, Smooth-Sil 935: extra instantaneous
@@ -665,10 +670,7 @@ class Beam:
         self.time_s += dt_s
         # restoring stiffness taken implicitly: span, struts, creep, gauges, coil spring rates
         kimp = kb + k1 / (1.0 + a) + self._kg
-        if lc._len > lc._lf:
-            kimp += (lc._ka + (lc._km - lc._ka) * lc._xi) * dl * dl
-        if rc._len > rc._lf:
-            kimp += (rc._ka + (rc._km - rc._ka) * rc._xi) * dr * dr
+        kimp += lc._kt * dl * dl + rc._kt * dr * dr  # the coils' tangent rates (the plateau's if de-twinning)
         held = self._held
         if held is not None:
             # the jig holds the moving bone L_free beyond the bracket; the bone between them bends under

@@ -134,12 +134,21 @@ def test_full_current_moves_30_deg_within_a_few_seconds(name):
 
 
 def test_cooling_returns_the_beam():
+    # most of the way, not to zero: the antagonist was stretched on its de-twinning plateau and keeps
+    # that stretch, while the cooled coil re-forms twinned martensite at its short length, so the beam
+    # rests a few degrees towards the side that last pulled (sect. 4.8: "the system did not return to
+    # 0 deg before it started the next test"); the next pull the other way brings it back
     b = Beam("prismatic")
     run(b, 0.7, seconds=6.0)
-    assert b.angle_rad > 30 * DEG
+    peak = math.degrees(b.angle_rad)
+    assert peak > 30.0
     trace = run(b, 0.0, seconds=30.0)
-    assert abs(trace[-1]) < 2.0
+    assert 0.0 < trace[-1] < 0.2 * peak
     assert b.left_coil.martensite_fraction == 1.0
+    assert b.right_coil.detwinned_fraction > b.left_coil.detwinned_fraction
+    run(b, 0.0, 0.7, seconds=6.0)
+    trace = run(b, 0.0, seconds=30.0)
+    assert -0.2 * peak < trace[-1] < 0.0
 
 
 def test_narrowed_joint_snaps_through():
@@ -212,7 +221,7 @@ def test_jig_hold_and_release():
     b.jig.release()
     assert not b.held and b.jig.torque_nm == 0.0
     run(b, 0.0, seconds=30.0)
-    assert abs(b.angle_rad) < 3 * DEG
+    assert 0.0 < b.angle_rad < 10 * DEG  # back but for the antagonist's de-twinned stretch
     with pytest.raises(ValueError):
         b.jig.hold(61 * DEG)
 
@@ -326,7 +335,14 @@ def test_friction_makes_the_approach_direction_matter():
                   + p.outside_stiffness_nm_rad)
         expected = 2 * f * p.static_friction_ratio / k_held
         assert 0.5 * expected < above - below < 1.5 * expected
+    # without friction only the cold coils' de-twinning remembers the approach (the antagonist stretched
+    # further from above keeps that stretch and pulls less): a small difference, the same way round as
+    # friction's; with coils that never de-twin there is none
     p = replace(base, friction_torque_nm=0.0)
+    below, above = span_at_30(p, 28.0), span_at_30(p, 32.0)
+    assert 0.0 < above - below < 0.3 * DEG
+    stiff = replace(p.coil, detwin_start_shear_pa=1e9, detwin_finish_shear_pa=2e9)
+    p = replace(p, coil=stiff)
     assert span_at_30(p, 28.0) == pytest.approx(span_at_30(p, 32.0), abs=0.01 * DEG)
     # with the default clamp the same holds on a smaller scale: moves finer than the band
     p = replace(BEAMS["prismatic"], creep_fraction=0.0)
