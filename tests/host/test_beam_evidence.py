@@ -77,22 +77,17 @@ def test_open_loop_ramp_tracks_worse_than_the_step(bench):
 #: and the non-prismatic (25.9-32.2 deg) and non-homogeneous (within +-10 % only from 23.8 s) beams
 #: limit-cycled; the cold antagonist's elastic 0.37 N at 30 deg also kept the prismatic beam near
 #: 33 deg at full current. Parameter searches could not fix it; the structural change did.
-#: Left (not strict: from rest, run alone, it passes in 4.6 s): in this file's order the non-homogeneous
-#: beam starts its +30 deg step from the few degrees the earlier pulls of coil A left it at (the
-#: de-twinned antagonist keeps its stretch) and settles in 4.4 s, 0.1 s faster than the thesis's
-#: fastest 4.5 s. A higher convection coefficient slows it into range only below Fig. 4.8's -10 %.
-NOT_YET: dict[tuple[str, float], str] = {
-    ("nonhomogeneous", 30.0): "issue 4: settles in 4.4 s from the offset earlier tests leave (thesis 4.5-7.5 s)",
-}
 
 
 @pytest.mark.parametrize("target", [30.0, -30.0])
-def test_closed_loop_steps_settle_within_the_thesis_range(bench, target, request):
-    name, board, cal = bench
-    if (name, target) in NOT_YET:
-        request.applymarker(pytest.mark.xfail(strict=False, reason=NOT_YET[name, target]))
-    cool_down(board)
-    tr = run_closed_loop(board, cal, step(target, 25.0), PAPER_GAINS[name])
+def test_closed_loop_steps_settle_within_the_thesis_range(bench, target):
+    """Each step from rest on a fresh bench of the same beam, with the module bench's calibration
+    (same rig and seed, so the same gauges): a de-twinned coil keeps the stretch of earlier runs
+    (sect. 4.8: the beam "did not return to 0°"), so a bench that has run before would start each
+    step from wherever its history left it, and the figure would depend on the tests' order."""
+    name, _, cal = bench
+    with Firmata.open(f"softloop://sma-{name}", timeout_s=10) as fresh:
+        tr = run_closed_loop(fresh, cal, step(target, 25.0), PAPER_GAINS[name])
     rep = step_report(tr.array("t_s"), tr.array("angle_deg"), target, band_deg=BAND_FRACTION * abs(target))
     assert 4.5 <= rep.settling_time_s <= 8.0, rep                  # 4.9: 4.5-7.5 s closed loop
 
