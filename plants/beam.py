@@ -109,9 +109,9 @@ What this does to the calibration of sect. 4.6 (host/beam_calibration.py through
   non-prismatic beam is held at ~25 deg, below its kink, and no longer oscillates more than the others
   (tests/host/test_beam_evidence.py). So the jig is taken to clamp right next to the moving bracket
   (its position is not in the seed).
-- The intervals (95 % prediction half-widths) come out at 0.05-0.16 deg on all three beams (four random
-  orders through the rig; 0.10 / 0.11 / 0.08 deg mean over eight orders offline), against ~0.02 deg with
-  the span held exactly; 0.4 / 0.6 / 0.4 at 10 mm, 0.6 / 1.0 / 0.5 at 20 mm and 1.0 / 2.2 / 1.0 at
+- The intervals (95 % prediction half-widths) come out at 0.18-0.28 / 0.27-0.37 / 0.24-0.33 deg
+  (prismatic / non-prismatic / non-homogeneous, four random orders through the rig, with the coils'
+  de-twinning of plants/sma.py; 0.05-0.16 deg before it), against ~0.02 deg with the span held exactly; 0.4 / 0.6 / 0.4 at 10 mm, 0.6 / 1.0 / 0.5 at 20 mm and 1.0 / 2.2 / 1.0 at
   40 mm (the non-prismatic beam's kink, below, adds a systematic part at +-60 deg). Sect. 4.6 reports
   10.6 / 5.13 / 7.53 deg. Any compliance between where the angle is set and the gauges gives scatter
   only in proportion to the history-dependent part of the holding torque (friction, creep) and a

@@ -10,8 +10,9 @@ pads' friction and the elastomer's creep leave it (plants/beam.py, "The outside 
 
 What the thesis reports (sect. 4.6): 95 % intervals of 10.6 deg (prismatic), 5.13 deg (non-prismatic)
 and 7.53 deg (non-homogeneous). The structure, with its estimated friction and creep and the jig
-clamping next to the moving bracket, gives 0.05-0.16 deg (0.02 deg with the span held exactly), in no
-consistent order: `test_thesis_intervals` records the gap as an expected failure. plants/beam.py
+clamping next to the moving bracket, gives 0.18-0.37 deg over four orders (prismatic <
+non-homogeneous < non-prismatic, the de-twinning coils of plants/sma.py adding to the history), the
+opposite of the thesis's order: `test_thesis_intervals` records the gap as an expected failure. plants/beam.py
 ("The outside and the jig") explains why the structure cannot give thesis-sized intervals without a
 calibration that over-reads the free beam enough to break the calibrated closed loop.
 """
@@ -61,7 +62,8 @@ def test_another_order_gives_a_different_but_similar_interval(beam):
 
 
 @pytest.mark.xfail(strict=True, reason="the structure (outside compliance, pad friction, creep at their "
-                   "estimates) gives 0.05-0.16 deg, not sect. 4.6's 5-11 deg, in no consistent order; see "
+                   "estimates, the coils' de-twinning) gives 0.18-0.37 deg, not sect. 4.6's 5-11 deg, and ranks the "
+                   "non-prismatic beam largest, not smallest; see "
                    "plants/beam.py, 'The outside and the jig'")
 def test_thesis_intervals():
     got = {beam: calibration(beam, 0).interval95_deg for beam in BEAMS}
