@@ -29,7 +29,7 @@ def plot_track(result, path: str | Path, title: str = "") -> None:
         ax.plot(t, kyd, BLACK, 1)
         ax.plot(t, kx, BLUE, 2)
         ax.plot(t, ky, RED, 2)
-        ax.legend([("KX REF (DASHED)", BLACK), ("KX", BLUE), ("KY", RED)])
+        ax.legend([("REF: KX DASHED, KY SOLID", BLACK), ("KX", BLUE), ("KY", RED)])
         y += panel + 20
         p = np.asarray(s.p, dtype=float).reshape(-1, 4)
         bx = Axes(c, (80, y, W - 30, y + panel - 40), _limits(t), (0.0, max(1.0, result.max_psi)),
