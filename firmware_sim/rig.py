@@ -383,8 +383,8 @@ class Rig:
     uno: Uno
     regulators: dict[str, PicRegulator]
     actuators: dict[str, McKibben]
-    plant: PneumaticPlant | None
-    link: PneumaticLink | None
+    #: actuator name -> the pneumatic network (plant and link) of that actuator and its regulators
+    pneumatics: dict[str, PneumaticLink]
     adcs: dict[str, ADS1115] = field(default_factory=dict)
     beams: dict[str, Beam] = field(default_factory=dict)
     beam_links: dict[str, BeamLink] = field(default_factory=dict)
@@ -411,8 +411,8 @@ class Rig:
         for r in self.regulators.values():
             r.power_on(self.sim.now)
         self.uno.power_on()
-        if self.link is not None:
-            self.link.start()
+        for link in self.pneumatics.values():
+            link.start()
         for link in self.skin_links.values():
             link.start()
 
@@ -472,16 +472,18 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
             raise RigError(f"{path}:{r['_line']}: {e}") from None
         regulators[r["name"]] = board
     actuators = {a["name"]: McKibben(_actuator_params(a), load_n=a["load_n"]) for a in cfg["actuator"]}
-    plant = link = None
-    if regulators:
-        order = list(actuators)
-        channels = [ChannelParams(supply_gauge_pa=r["supply_kpa"] * 1e3,
-                                  tube_length_m=r["tube_length_m"], tube_bore_m=r["tube_bore_m"])
-                    for r in cfg["regulator"]]
-        plant = PneumaticPlant(channels, [actuators[n] for n in order],
-                               [order.index(r["actuator"]) for r in cfg["regulator"]])
-        link = PneumaticLink(sim, plant, list(regulators.values()))
-    rig = Rig(cfg["name"], path, cfg, sim, bus, uno, regulators, actuators, plant, link)
+    # one pneumatic network per actuator and the regulators that feed it: networks share no air, so
+    # each advances on ticks of its own (a board switching on one actuator does not step the others)
+    pneumatics: dict[str, PneumaticLink] = {}
+    for name, actuator in actuators.items():
+        feeding = [r for r in cfg["regulator"] if r["actuator"] == name]
+        if feeding:
+            channels = [ChannelParams(supply_gauge_pa=r["supply_kpa"] * 1e3,
+                                      tube_length_m=r["tube_length_m"], tube_bore_m=r["tube_bore_m"])
+                        for r in feeding]
+            plant = PneumaticPlant(channels, [actuator], [0] * len(feeding))
+            pneumatics[name] = PneumaticLink(sim, plant, [regulators[r["name"]] for r in feeding])
+    rig = Rig(cfg["name"], path, cfg, sim, bus, uno, regulators, actuators, pneumatics)
     _build_beams(rig, cfg, path, trace)
     _build_skins(rig, cfg, path)
     return rig
@@ -510,7 +512,8 @@ def _build_skins(rig: Rig, cfg: dict, path: Path) -> None:
             if a["name"] not in feeds:
                 raise RigError(f"{loc('actuator', i)}: no regulator feeds actuator {a['name']!r}")
         chambers = [rig.actuators[wired[k][1]["name"]] for k in range(robot.n_actuators)]
-        link = SkinLink(rig.sim, robot, chambers, rig.link)
+        link = SkinLink(rig.sim, robot, chambers,
+                        [rig.pneumatics[wired[k][1]["name"]] for k in range(robot.n_actuators)])
         rig.skin_robots[r["name"]] = robot
         rig.skin_links[r["name"]] = link
         harnesses: dict[int, SkinHarness] = {}

@@ -35,17 +35,18 @@ LENGTH_EPS_M = 1e-6
 
 
 class SkinLink:
-    """One skin robot, its actuators' chambers (in the robot's actuator order) and the pneumatic
-    link of the regulators that fill them."""
+    """One skin robot, its actuators' chambers (in the robot's actuator order) and, chamber by
+    chamber, the pneumatic link of the regulators that fill it."""
 
     def __init__(self, sim: Simulator, robot: Any, chambers: Sequence[McKibben],
-                 pneumatic: PneumaticLink | None):
-        if len(chambers) != robot.n_actuators:
-            raise ValueError(f"the robot has {robot.n_actuators} actuators, {len(chambers)} chambers given")
+                 pneumatics: Sequence[PneumaticLink]):
+        if not len(chambers) == len(pneumatics) == robot.n_actuators:
+            raise ValueError(f"the robot has {robot.n_actuators} actuators: give as many chambers "
+                             f"({len(chambers)}) and pneumatic links ({len(pneumatics)})")
         self.sim = sim
         self.robot = robot
         self.chambers = list(chambers)
-        self.pneumatic = pneumatic
+        self.pneumatics = list(pneumatics)
         self.t = sim.now
         self.ticks = 0
         self._event: Event | None = None
@@ -66,24 +67,22 @@ class SkinLink:
         """Bring the robot up to `t_ns` under the chambers' present pressures."""
         if t_ns <= self.t:
             return
-        if self.pneumatic is not None:
-            self.pneumatic.sync()
+        for link in self.pneumatics:
+            link.sync()
         self.robot.set_pressures_pa([c.pressure_pa for c in self.chambers])
         self.robot.step((t_ns - self.t) / S)
         self.t = t_ns
         self.ticks += 1
-        if self._impose(self.robot.actuator_lengths_m()) and self.pneumatic is not None:
-            self.pneumatic.shape_changed()
+        self._impose(self.robot.actuator_lengths_m())
 
-    def _impose(self, lengths: Sequence[float]) -> bool:
-        moved = False
+    def _impose(self, lengths: Sequence[float]) -> None:
+        """Each chamber takes its actuator's length; the network of a chamber that moved plans anew."""
         for i, (chamber, length) in enumerate(zip(self.chambers, lengths)):
             if i in self._held_actuators:
                 continue
             if abs(chamber.length_m - length) > LENGTH_EPS_M or chamber.imposed_length_m is None:
                 chamber.set_length_m(float(length))
-                moved = True
-        return moved
+                self.pneumatics[i].shape_changed()
 
     # --- what the boards read -----------------------------------------------------------------
     def capacitance_source(self, sensor: int) -> Callable[[int], float]:
@@ -111,21 +110,18 @@ class SkinLink:
         self.advance_to(self.sim.now)
         self.chambers[actuator].set_length_m(float(length_m))
         self._held_actuators[actuator] = float(length_m)
-        if self.pneumatic is not None:
-            self.pneumatic.shape_changed()
+        self.pneumatics[actuator].shape_changed()
 
     def release_actuators(self) -> None:
         self._held_actuators.clear()
         self.advance_to(self.sim.now)
-        if self._impose(self.robot.actuator_lengths_m()) and self.pneumatic is not None:
-            self.pneumatic.shape_changed()
+        self._impose(self.robot.actuator_lengths_m())
 
     def actuator_force_n(self, actuator: int) -> float:
         """What a load cell on a held actuator reads: its force at the chamber's pressure and the
         fixture's length (the robot's own actuator force law)."""
         self.advance_to(self.sim.now)
-        if self.pneumatic is not None:
-            self.pneumatic.sync()
+        self.pneumatics[actuator].sync()
         chamber = self.chambers[actuator]
         return float(self.robot.actuator_force_n(actuator, chamber.pressure_pa, chamber.length_m))
 

@@ -50,7 +50,9 @@ def test_builtin_rigs_and_describe():
     assert [(r["address"], r["profile"]) for r in regs] == [(38, "asm-2018"), (39, "asm-2018")]
     assert all(r["plant"]["supply_kpa"] == 190.0 for r in regs)
     assert d["bus"]["clock_hz"] == 100000
-    assert build_rig("regulator-disturbance").plant.connections == (0, 0)   # one actuator
+    rig = build_rig("regulator-disturbance")
+    assert list(rig.pneumatics) == ["mckibben"] and rig.pneumatics["mckibben"].plant.connections == (0, 0)
+    assert len(build_rig("regulator-bench").pneumatics) == 2      # two actuators: two networks
 
 
 def test_a_rig_file_builds_what_it_says(tmp_path):
