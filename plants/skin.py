@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .capacitive_sensor import SensorParams, ogden_force_n
+from .capacitive_sensor import SensorParams
 from .mckibben import McKibben, McKibbenParams
 
 __all__ = [
@@ -214,9 +214,7 @@ class SkinParams:
 
 
 # --------------------------------------------------------------------------------- geometry
-def _vers_over(theta):
-    h = theta / 2.0
-    return h * np.sinc(h / np.pi) ** 2
+_NODES_TOP = np.append(GL_NODES, 1.0)
 
 
 def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_NODES):
@@ -224,27 +222,42 @@ def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_N
     (S, M). Returns (lengths (S, M), end offset (S, M, 3), end tangent (S, M, 3), Theta (S,)) with the
     vectors in the *tip basis rotated back by the bend*: components along (d_tip, b_tip, t_tip), the
     top section's axes (d: towards the bend, b: bending axis, t: the axis), offset measured from the
-    top's centre. ``nodes`` are fractions of the length on [0, 1] (the last is the top, s = l)."""
-    kappa = np.asarray(kappa, float)[:, None, None]
+    top's centre. ``nodes`` are fractions of the length on [0, 1] (the last is the top, s = l).
+
+    The arc's (1 - cos theta) / kappa and sin theta / kappa are taken as 2 sin^2(theta/2) / kappa' and
+    sin theta / kappa' with theta = kappa' sigma, kappa' = kappa + 1e-300: the same numbers for any
+    kappa > 1e-290, and the straight segment's limits (0 and sigma) at kappa = 0, with no cancellation
+    at small curvature."""
+    ks = (np.asarray(kappa, float) + 1e-300)[:, None, None]
     phi_ = np.asarray(phi, float)[:, None, None]
     lam_ = np.asarray(lam, float)[:, None, None]
     l_ = np.asarray(length, float)[:, None, None]
     a = np.asarray(alpha, float)[:, None, None] / l_
-    s0 = l_ * np.append(nodes, 1.0)[None, None, :]  # (S,1,Q+1)
-    sig = lam_ * s0
-    th = kappa * sig
+    s0 = l_ * (_NODES_TOP if nodes is GL_NODES else np.append(nodes, 1.0))  # (S,1,Q+1)
+    th = ks * (lam_ * s0)
     ct, st = np.cos(th), np.sin(th)
-    A = sig * _vers_over(th)  # (1 - cos th) / kappa
+    sh = np.sin(0.5 * th)
+    A = (2.0 / ks) * sh * sh  # (1 - cos th) / kappa
     rho_ = rho[:, :, None]
-    psi = beta0[:, :, None] * s0 + beta1[:, :, None] - phi_
-    cps, sps = np.cos(psi), np.sin(psi)
+    winds = beta0.any()
+    b0 = beta0[:, :, None]
+    psi = beta1[:, :, None] - phi_
+    if winds:
+        psi = psi + b0 * s0
+    cps, sps = np.cos(psi), np.sin(psi)  # (S, M, Q+1), or (S, M, 1) on a parallel skin
     ud = rho_ * cps
     ub = rho_ * sps
-    w = rho_ * beta0[:, :, None]
-    f = lam_ * (1.0 - kappa * ud)
-    dd = f * st - w * sps * ct - a * ub
-    db = w * cps + a * (A + ud * ct)
-    d3 = f * ct + w * sps * st
+    f = lam_ - (lam_ * ks) * ud
+    if winds:
+        w = rho_ * b0
+        wsps = w * sps
+        dd = f * st - wsps * ct - a * ub
+        db = w * cps + a * (A + ud * ct)
+        d3 = f * ct + wsps * st
+    else:  # a parallel skin: the curves do not wind (eq. 8.17 with beta0 = 0)
+        dd = f * st - a * ub
+        db = a * (A + ud * ct)
+        d3 = f * ct
     speed = np.sqrt(dd * dd + db * db + d3 * d3)
     q = len(nodes)
     wq = GL_WEIGHTS if q == N_QUAD else np.full(q, 1.0 / q)
@@ -254,7 +267,9 @@ def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_N
     tx, ty, tz = dd[:, :, q], db[:, :, q], d3[:, :, q]
     inv = 1.0 / speed[:, :, q]
     tang = np.stack(((tx * cT - tz * sT) * inv, ty * inv, (tx * sT + tz * cT) * inv), axis=-1)
-    off = np.stack((ud[:, :, q], ub[:, :, q], np.zeros_like(ud[:, :, q])), axis=-1)
+    off = np.zeros(tang.shape)
+    off[..., 0] = ud[:, :, -1]
+    off[..., 1] = ub[:, :, -1]
     return lengths, off, tang, th[:, 0, q]
 
 

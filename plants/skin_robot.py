@@ -52,24 +52,33 @@ Here those steps are physical time: the elastomer is a Kelvin-Voigt solid with r
 
     dq/dt = (q_pred(q) - q) / tau,
 
-integrated with the exact exponential factor ``1 - exp(-h / tau)`` and substeps h <= 0.29 tau (the
-relaxation factor stays <= 0.25; a mode whose load stiffens it by a ratio mu relaxes at (1 - mu)/tau,
-stable for factor (1 - mu) < 2, and the stiffest load found, mu ~ -3, needs factor < 0.5).
+in closed form between evaluations of the loads (below); the approach needs no stability limit on
+the step (a mode whose load stiffens it by a ratio mu relaxes at (1 - mu)/tau; the stiffest load
+found, mu ~ -3, is simply a fast mode).
 
 tau = 70 ms (``SkinRobotParams.time_constant_s``): the seed's feedforward steps settle in 0.4 +- 0.5 s
 (Table 7.2), of which the regulator's fill takes ~0.18 s (Table D.2); the remaining ~0.2 s is three
 time constants of the structure. It is also of the order of the 100 mm silicone cylinder's first
 bending period (~0.15-0.25 s with its caps), which the lossy elastomer overdamps.
 
-``equilibrate()`` solves q = q_pred(q) directly: Newton's method on the residual with a finite-
-difference Jacobian and a backtracking line search, warm-started from the current state, falling back
-to the seed's small damped steps if Newton stalls. ``step(dt)`` with dt >= 6 tau equilibrates.
+``equilibrate()`` solves q = q_pred(q) directly: Newton's method with the Jacobian below and a
+backtracking line search, warm-started from the current state, falling back to the seed's small
+damped steps if Newton stalls. ``step(dt)`` with dt >= 6 tau equilibrates.
 
-Speed: every step is one vectorised evaluation of all segments and interfaces (curve quadrature,
-interface Newton warm-started from the previous lengths). A step whose pressures equal the last ones
-and whose state has converged (|q_pred - q| below tolerance) costs nothing. Outputs (actuator and
-sensor lengths, forces) are those of the evaluation at the start of the last step, i.e. they lag the
-state by at most one step (<= 10 ms against tau = 70 ms).
+Speed: an evaluation of the loads (curve quadrature, interface Newton warm-started from the previous
+lengths, weights) also gives their Jacobian in the state, by forward differences over a batch of
+4 S + 1 states evaluated together, and their expansion to second order in the pressures. Between
+evaluations the robot follows that linearisation exactly: the Kelvin-Voigt law becomes linear with
+constant coefficients, solved in the eigenvectors of its matrix (``_linearise``), so a step is one
+elementwise product and one small matrix-vector product, and a pressure change one more; the outputs
+(actuator and sensor lengths) are affine in the same coordinates and are those of the current state.
+The loads are evaluated again after ``evaluation_interval_s`` (200 ms), or sooner when the state has
+moved by ``RELINEARISE_DQ`` (0.15 m^-1), an actuator's pressure by ``RELINEARISE_DP_PA`` (2 psi), or
+an actuator's force reaches zero (where eq. 8.6 is clipped). A step whose pressures equal the last
+ones and whose state has converged (|q_pred - q| below tolerance at an evaluation) costs nothing.
+Against RK4 on the exact loads (tests/plants/test_skin_robot.py, tests/benchmarks/bench_skin_plant.py)
+the curvatures stay within ~0.005 m^-1 and the lengths within ~0.08 mm under pressures sweeping
+0-25 psi in 3 s, within 0.002 m^-1 and 0.01 mm along the host's spiral.
 
 Buckling (eq. 8.31) is checked against the compressive axial load of each segment and *reported*; the
 plant does not buckle. (A skin's tension follows the surface, which is not an Euler load; the check is
@@ -82,29 +91,23 @@ caps, massless skin elements, the model's gravity direction fixed in the base fr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.linalg import expm
 
 from .capacitive_sensor import CapacitiveSensor, SensorParams, fabricate
 from .segment import MATERIALS, SegmentParams, segment_transform
 from .skin_instruments import Camera, Ruler, TensileFixture
 from .skin import (GL_NODES, GL_WEIGHTS, TABLE_C1, TABLE_C2, TABLE_C3, ChouHannafordActuator,
                    CircumferentialSensorSpec, PolynomialActuator, SkinParams, SubstrateParams,
-                   balance_circumferential, balance_fast, balance_interfaces, curve_geometry, ogden_terms, parallel_skin, sensor_table,
-                   skin_mckibben_params, twisting_skin)
+                   balance_circumferential, balance_fast, balance_interfaces, curve_geometry, ogden_terms, parallel_skin,
+                   sensor_force_fast, sensor_table, skin_mckibben_params, twisting_skin)
 
 __all__ = ["SkinRobotParams", "SkinRobot", "preset_params", "build_robot", "PRESETS", "SKIN_PRESETS", "Camera",
            "Ruler", "TensileFixture"]
 
 PSI_PA = 6894.757293168
-
-
-def _vers(theta: float) -> float:
-    """(1 - cos theta) / theta, finite at 0."""
-    if abs(theta) < 1e-4:
-        return theta / 2.0 - theta**3 / 24.0
-    return (1.0 - math.cos(theta)) / theta
 
 
 @dataclass(frozen=True)
@@ -122,9 +125,9 @@ class SkinRobotParams:
     gravity_m_s2: float = 9.81
     time_constant_s: float = 0.070
     """Kelvin-Voigt retardation time tau of the approach to equilibrium (see the module docstring)."""
-    evaluation_interval_s: float = 0.010
-    """Longest virtual time between two full evaluations of the loads while the robot moves (in
-    between, the pressures act through the last evaluation's linearisation; see the module docstring)."""
+    evaluation_interval_s: float = 0.200
+    """Longest virtual time between two evaluations of the loads while the robot moves (in between it
+    follows the last evaluation's linearisation in state and pressures; see the module docstring)."""
 
     def __post_init__(self) -> None:
         if len(self.segments) != len(self.skins) or not self.segments:
@@ -139,12 +142,22 @@ class SkinRobotParams:
 class SkinRobot:
     """The assembled robot (see the module docstring)."""
 
-    MAX_FACTOR = 0.25
-    GRAVITY_REFRESH = np.array([0.05, 0.05, 5e-5, 5e-4])
-    """State change (kappa m^-1, lambda, alpha rad) after which the weights' loads are recomputed while
-    the robot moves (their moment then errs by < 7e-3 m^-1 of curvature); settled states and
-    ``equilibrate`` always use loads of their own state."""
     TOL = np.array([1e-6, 1e-6, 1e-9, 1e-8])  # convergence of (kappa_e1, kappa_e2 m^-1, lambda, alpha rad)
+    FD_STEP = np.array([1e-6, 1e-6, 1e-7, 1e-6])
+    """Forward-difference steps of the Jacobian of q_pred (kappa m^-1, lambda, alpha rad). The loads at
+    the moved states take no iteration (the interface balance enters through its exact derivative), so
+    the differences carry no solver noise: truncation and rounding both stay near 1e-6 of an entry."""
+    RELINEARISE_DQ = np.array([0.15, 0.15, 1.5e-3, 0.015])
+    """State change since the last evaluation (kappa m^-1, lambda, alpha rad; the norm of the change in
+    these units) after which the loads are evaluated again: the linearisation errs by its square."""
+    RELINEARISE_DP_PA = 2.0 * PSI_PA
+    """Pressure change of an actuator since the last evaluation after which the loads are evaluated
+    again (the tensions are expanded to second order in the pressures, the cross terms with the state
+    are left out)."""
+    MODAL_COND_MAX = 1e6
+    """Largest entry of the inverse of the (unit-column) eigenvector matrix of the linearised dynamics,
+    about its condition number, for the modal closed form; past it (near-defective modes) each step
+    takes a matrix exponential instead."""
 
     def __init__(self, params: SkinRobotParams, rng: np.random.Generator | None = None):
         self.params = params
@@ -184,6 +197,16 @@ class SkinRobot:
                 self.actuator_names.append(f"skin{si + 1}.A{k + 1}")
                 self.actuator_rest_lengths_m.append(a.rest_length_m)
         self._poly, self._ch = poly, (ch if not np.isnan(ch[:, 0]).all() else None)
+        # the actuator force as a quadratic in length whose coefficients are affine in the pressure:
+        # F = a0 + a1 l + a2 l^2, a = aq[0] + aq[1] p (eq. 8.6: (c0 + c1 p) + (c2 + c3 p) l + c4 l^2;
+        # eq. 8.5: A p (3 c l^2 / L0^2 - 1)); zero rows for interfaces without an actuator
+        aq = np.zeros((2, S * M, 3))
+        aq[0] = poly[:, [0, 2, 4]]
+        aq[1, :, :2] = poly[:, [1, 3]]
+        for j in np.flatnonzero(~np.isnan(ch[:, 0])):
+            A, c, L0 = ch[j]
+            aq[:, j] = ((0.0, 0.0, 0.0), (-A, 0.0, 3.0 * A * c / (L0 * L0)))
+        self._aq = aq * has_act[:, None]
         self._has_act = has_act
         self._act_index = np.array(self._act_index, int)
         self.actuator_names = tuple(self.actuator_names)
@@ -253,6 +276,16 @@ class SkinRobot:
         g = np.asarray(params.gravity_direction, float)
         self._gvec = g / np.linalg.norm(g) * params.gravity_m_s2 if np.linalg.norm(g) > 0 else np.zeros(3)
         self._has_gravity = bool(np.any(self._gvec))
+        gx, gy, gz = self._gvec
+        self._g_cross = np.array([[0.0, -gz, gy], [gz, 0.0, -gx], [-gy, gx, 0.0]])  # r @ it = r x g
+        # mass above each section: its top cap and every segment above (two caps, elastomer and skin)
+        body = 2.0 * self._mcap + self._mel
+        self._m_above = np.cumsum(body[::-1])[::-1] - body + self._mcap
+        self._halfcap = (self._caplen / 2.0)[:, None]
+        # eq. 8.19 as a matrix on (M_d, M_b, M_t, F_t): the bending part depends on phi (set per state)
+        self._c_template = np.zeros((S, 4, 4))
+        self._c_template[:, 3, 2] = 1.0 / self._ka
+        self._c_template[:, 2, 3] = self._l / self._kt
         if any(sk.kb_subs_a0_n_m for sk in params.skins):
             # Delta_1: the substrate's circumferential stretch, from the circumferential loops at rest
             d = self._circumferential_exact(np.ones(S))[1]
@@ -264,34 +297,58 @@ class SkinRobot:
 
         # state --------------------------------------------------------------------------
         self.time_s = 0.0
+        self.evaluations = 0  # of the loads (``_evaluate``): the plant's cost
         self._q = np.tile(np.array([0.0, 0.0, 1.0, 0.0]), (S, 1))
         self._p_itf = np.zeros(S * M)
         self._p_act = np.zeros(self.n_actuators)
         self._le = np.repeat(self._l, M) * 0.95
-        self._ev = None
-        self._out = None
         self._fs_prev = None
-        self._grav = None
-        self._grav_q = None
+        self._ev = None
+        self._rows_cache = {}
+        n, na = 4 * S, self.n_actuators
+        self._n = n
+        self._fd_h = np.tile(self.FD_STEP, S)
+        self._fd_dq = np.vstack((np.zeros(n), np.diag(self._fd_h))).reshape(n + 1, S, 4)
+        self._thr = np.tile(self.RELINEARISE_DQ, S)
+        self._tol = np.tile(self.TOL, S)
+        self._caps = None
+        # where the linearisation's pieces go: q_pred's rows of each actuator's tension, output rows
+        # (scaled state change, actuator lengths, sensor lengths) of each interface length
+        act_seg = self._act_index // M
+        self._jp_r = 4 * act_seg[:, None] + np.arange(4)
+        self._jp_c = np.arange(na)[:, None]
+        self._out_a = slice(n, n + na)
+        self._out_s = slice(n + na, n + na + self.n_sensors)
+        n_out = n + na + self.n_sensors
+        self._sel = np.zeros((n_out, S * M))  # interface length -> output rows (actuators, vertical sensors)
+        self._sel[n + np.arange(na), self._act_index] = 1.0
+        self._sel[n + na + np.flatnonzero(self._sel_itf), self._sens_itf[self._sel_itf]] = 1.0
+        self._itf_act = np.zeros((S * M, na))  # interface <- its actuator's pressure
+        self._itf_act[self._act_index, np.arange(na)] = 1.0
+        self._wc_rows = n + na + self._circ_n
+        self._wc_cols = 4 * self._c_seg + 2
+        self._wq0 = np.zeros((n_out, n))
+        self._wq0[:n] = np.diag(1.0 / self._thr)
         self._eval_dt = params.evaluation_interval_s
         self._since_eval = 0.0
+        self._need_eval = True
+        self._lin = False
         self._settled = False
         self.equilibrate()
 
     # ---------------------------------------------------------------------------- inputs
     def set_pressures_pa(self, gauge_pa) -> None:
         """Gauge pressure of each actuator (Pa), in ``actuator_names`` order."""
-        p = np.asarray(gauge_pa, dtype=float).reshape(-1)
+        p = np.array(gauge_pa, dtype=float).reshape(-1)
         if p.shape[0] != self.n_actuators:
             raise ValueError(f"expected {self.n_actuators} pressures, got {p.shape[0]}")
-        if np.array_equal(p, self._p_act):
-            return
-        self._p_act = p.copy()
-        self._p_itf[self._act_index] = p
-        self._out = None
-        if self._settled:  # waking up: evaluate at once (a linearisation at rest may not see the change)
-            self._since_eval = math.inf
-        self._settled = False
+        if self._settled:
+            if np.array_equal(p, self._p_act):
+                return
+            self._settled = False
+        self._p_act = p
+        np.maximum(p, 0.0, out=self._u[:self.n_actuators])  # both force laws take p < 0 as 0
+        self._set_forcing()
 
     @property
     def pressures_pa(self) -> np.ndarray:
@@ -304,106 +361,196 @@ class SkinRobot:
             raise ValueError("dt must be >= 0")
         self.time_s += dt_s
         if dt_s == 0 or self._settled:
-            self._since_eval += dt_s
             return
-        tau = self.params.time_constant_s
-        if dt_s >= 6.0 * tau:
+        if dt_s >= 6.0 * self.params.time_constant_s:
             self.equilibrate()
             return
-        remaining = dt_s
-        hmax = -tau * math.log1p(-self.MAX_FACTOR)
-        while remaining > 1e-15:
-            if self._ev is None or self._since_eval >= self._eval_dt - 1e-12:
-                ev = self._evaluate(self._q)
-                self._since_eval = 0.0
-                if np.all(np.abs(ev["q_pred"] - self._q) <= self.TOL):
-                    if self._grav is not None and np.any(self._grav_q != self._q):
-                        self._grav = None  # settle only on loads of this very state
-                        ev = self._evaluate(self._q)
-                    if np.all(np.abs(ev["q_pred"] - self._q) <= self.TOL):
-                        self._settled = True
-                        self._out = None
-                        return
-            h = min(remaining, hmax, self._eval_dt - self._since_eval)
-            a = -math.expm1(-h / tau)
-            self._q = self._q + a * (self._q_pred_now() - self._q)
+        while dt_s > 0.0:
+            if self._need_eval or self._since_eval >= self._eval_dt - 1e-9:
+                q = self._current_q()
+                ev = self._evaluate(q, jacobian=True)
+                self._q = q
+                self._linearise(ev)
+                if np.all(np.abs(ev["r0"]) <= self._tol):
+                    self._settled = True
+                    return
+            h = dt_s if dt_s <= self._eval_dt else self._eval_dt
+            self._advance(h)
             self._since_eval += h
-            remaining -= h
-        self._out = None
+            dt_s -= h
 
-    def _q_pred_now(self) -> np.ndarray:
-        """q_pred at the current pressures: the last evaluation plus its pressure linearisation."""
-        ev = self._ev
-        dp = self._p_itf - ev["p"]
-        if not dp.any():
-            return ev["q_pred"]
-        w = (ev["dT_dp"] * dp).reshape(self._S, self._M, 1)
-        return ev["q_pred"] + (ev["infl"] * w).sum(axis=1)
+    def _advance(self, h: float) -> None:
+        """The linearised approach (see ``_linearise``) over h at the present pressures, in closed form."""
+        n = self._n
+        if self._lam is not None:  # each mode's deviation from its equilibrium decays by exp(lambda h)
+            if h != self._h:
+                self._E = np.exp(self._lam * h)
+                self._h = h
+            self._y *= self._E
+        else:  # dy/dt = A y + b: one matrix exponential of the system with its forcing
+            X = np.zeros((n + 1, n + 1))
+            X[:n, :n] = self._A * h
+            X[:n, n] = self._ys * h
+            E = expm(X)
+            self._y = E[:n, :n] @ self._y + E[:n, n]
+        out = (self._Wy @ self._y).real + self._off
+        self._outv = out
+        self._caps = None
+        d = out[:n]
+        if d @ d > 1.0:  # the state change, scaled by RELINEARISE_DQ: its norm
+            self._need_eval = True
+
+    def _current_q(self) -> np.ndarray:
+        """The state now: the last evaluation's plus the linearised motion since."""
+        if not self._lin:
+            return self._q.copy()
+        return self._q0 + (self._outvec()[:self._n] * self._thr).reshape(self._S, 4)
+
+    def _outvec(self) -> np.ndarray:
+        if self._outv is None:
+            self._outv = (self._Wy @ self._y).real + self._off
+        return self._outv
+
+    def _linearise(self, ev: dict) -> None:
+        """Set up the motion until the next evaluation from an evaluation at (q0, p0) with its Jacobians.
+
+        q_pred(q, p) ~ q0 + r0 + J (q - q0) + J_p (p - p0) (r0 = q_pred(q0, p0) - q0), so the
+        Kelvin-Voigt law dq/dt = (q_pred - q) / tau becomes linear in y = q - q0 with constant
+        coefficients while the pressures hold:
+
+            dy/dt = A y + b(p),   A = (J - I) / tau,   b = (r0 + J_p (p - p0)) / tau.
+
+        In the eigenvectors V of A (A = V diag(lambda) V^-1), the modal coordinates z = V^-1 y obey
+        dz_i/dt = lambda_i (z_i - z*_i) with z* = -diag(lambda)^-1 V^-1 b, so with w = z - z* a step
+        of any length h is w <- exp(lambda h) w: exact for the linear model, stable whatever h. The
+        outputs (the state change scaled by ``RELINEARISE_DQ``, actuator and sensor lengths) are
+        affine in (w, p): out = Re(W V (w + z*)) + W_p (p - p0) + out0, and so are the pressure
+        limits' test values (p - p0 - mid) / half; what depends on p alone is computed once per
+        pressure change (``_set_forcing``)."""
+        S, M, n, na = self._S, self._M, self._n, self.n_actuators
+        ai = self._act_index
+        tau = self.params.time_constant_s
+        # pressure terms to second order: u = (p - p0, (p - p0)^2), the tensions and lengths at a fixed
+        # state from ``_evaluate``
+        Jp = np.zeros((n, 2 * na))
+        infl = ev["infl"].reshape(S * M, 4)[ai]
+        Jp[self._jp_r, self._jp_c] = infl * ev["dT_dp"][ai, None]
+        Jp[self._jp_r, self._jp_c + na] = infl * (0.5 * ev["d2T_dp2"][ai, None])
+        Wq = self._wq0 + self._sel @ (ev["dle_dL"][:, None] * ev["dL_dq"])
+        Wp = self._sel @ np.hstack((ev["dle_dp"][:, None] * self._itf_act, (0.5 * ev["d2le_dp2"])[:, None] * self._itf_act))
+        out0 = self._sel @ ev["le"]
+        if self._circ:
+            Wq[self._wc_rows, self._wc_cols] = ev["dlh"]
+            out0[self._wc_rows] = ev["lh"]
+        # pressures within which the linearisation holds: +-RELINEARISE_DP_PA, and no actuator's
+        # unclipped force f + g dp crossing zero (where eq. 8.6 or 8.5 is clipped and its pressure
+        # slope jumps); a force at zero counts as just below it
+        g, f = ev["dfu_dp"][ai], ev["f_unclipped"][ai]
+        f = np.where(f > 0.0, f, np.minimum(f, -1e-12))
+        cross = np.divide(-f, g, out=np.full(na, np.inf), where=g != 0.0)
+        dpm = self.RELINEARISE_DP_PA
+        hi = np.where(cross > 0.0, np.minimum(cross, dpm), dpm)
+        lo = np.where(cross < 0.0, np.maximum(cross, -dpm), -dpm)
+        A = (ev["J"] - np.eye(n)) / tau
+        lam, V = np.linalg.eig(A)
+        try:
+            Vi = np.linalg.inv(V)
+        except np.linalg.LinAlgError:
+            Vi = np.full((n, n), np.inf)
+        if np.abs(Vi).max() < self.MODAL_COND_MAX and np.abs(lam).min() > 1e-9 / tau:
+            d = -1.0 / (tau * lam)
+            self._lam, self._Wy, self._y = lam, Wq @ V, np.zeros(n, complex)
+            fc, fp = d * (Vi @ ev["r0"]), d[:, None] * (Vi @ Jp)
+            oc, op = self._Wy @ fc, self._Wy @ fp + Wp  # outputs at w = 0: z = z*
+        else:
+            self._lam, self._Wy, self._y, self._A = None, Wq, np.zeros(n), A
+            fc, fp = ev["r0"] / tau, Jp / tau
+            oc, op = np.zeros(Wq.shape[0]), Wp
+        # everything affine in (dp, dp^2), dp = p - p0; the limits' rows are dp - hi and lo - dp
+        eye = np.eye(na)
+        zc = np.concatenate((fc, oc + out0, -hi, lo))
+        Z = np.vstack((fp, op, np.hstack((eye, 0.0 * eye)), np.hstack((-eye, 0.0 * eye))))
+        # ... rewritten in (p, p^2), which saves forming p - p0 at every pressure change:
+        # Z1 dp + Z2 dp^2 = (Z1 - 2 Z2 p0) p + Z2 p^2 + (Z2 p0^2 - Z1 p0)
+        p0 = ev["p"][ai]
+        Z1, Z2 = Z[:, :na], Z[:, na:]
+        self._zc = zc + Z2 @ (p0 * p0) - Z1 @ p0
+        self._Z = np.hstack((Z1 - 2.0 * Z2 * p0, Z2))
+        self._ev = ev
+        self._q0 = ev["q"]
+        self._u = np.zeros(2 * na)
+        self._u[:na] = np.maximum(self._p_act, 0.0)
+        self._h = None
+        self._lin = True
+        self._need_eval = False
+        self._since_eval = 0.0
+        self._ys = np.zeros(n, complex)  # at q0: z = 0, so w = -z*
+        self._set_forcing()
+
+    def _set_forcing(self) -> None:
+        """Modal equilibrium z* (the deviation w keeps its value: the state is continuous), the
+        outputs' offset and the pressure-limit test at the present pressures."""
+        n, no = self._n, self._wq0.shape[0]
+        u, na = self._u, self.n_actuators
+        np.multiply(u[:na], u[:na], out=u[na:])
+        z = self._zc + self._Z @ u
+        ys = z[:n]
+        if self._lam is not None:
+            self._y += self._ys - ys
+        self._ys = ys
+        self._off = z[n:n + no].real
+        self._outv = None
+        self._caps = None
+        if z[n + no:].real.max() > 0.0:
+            self._need_eval = True
 
     def equilibrate(self, max_iter: int = 40) -> None:
-        """Solve q = q_pred(q) (damped Newton, finite-difference Jacobian, line search; falls back to
-        small damped steps), warm-started from the current state."""
-        S = self._S
-        q = self._q.copy()
+        """Solve q = q_pred(q) (Newton's method with the Jacobian of ``_evaluate`` and a backtracking
+        line search; falls back to small damped steps), warm-started from the current state."""
+        S, n = self._S, self._n
         scale = np.tile(np.array([1.0, 1.0, 100.0, 10.0]), S)  # residual weights: m^-1, -, rad
         tol = np.tile(self.TOL * 0.1, S)
-
-        def res(qq):
-            self._grav = None
-            ev = self._evaluate(qq.reshape(S, 4))
-            return (ev["q_pred"] - qq.reshape(S, 4)).reshape(-1), ev
-
-        x = q.reshape(-1).copy()
-        r, ev = res(x)
+        x = self._current_q().reshape(-1)
+        ev = self._evaluate(x.reshape(S, 4), jacobian=True)
         ok = False
         for _ in range(max_iter):
+            r = ev["r0"]
             if np.all(np.abs(r) <= tol):
                 ok = True
                 break
-            n = x.size
-            J = np.empty((n, n))
-            le0 = self._le.copy()
-            fs0 = self._fs_prev
-            for j in range(n):
-                hj = 1e-6 if j % 4 != 2 else 1e-8
-                xp = x.copy()
-                xp[j] += hj
-                rp, _ = res(xp)
-                self._le, self._fs_prev = le0.copy(), fs0
-                J[:, j] = (rp - r) / hj
             try:
-                dx = np.linalg.solve(J, -r)
+                dx = np.linalg.solve(ev["J"] - np.eye(n), -r)
             except np.linalg.LinAlgError:
                 break
             f0 = np.linalg.norm(r * scale)
+            le0, fs0 = self._le.copy(), self._fs_prev
             t = 1.0
             improved = False
             while t > 1e-4:
                 xn = x + t * dx
                 xn[2::4] = np.clip(xn[2::4], 0.5, 1.5)
-                rn, evn = res(xn)
-                if np.linalg.norm(rn * scale) < (1.0 - 1e-4 * t) * f0:
-                    x, r, ev = xn, rn, evn
+                if np.linalg.norm(self._evaluate(xn.reshape(S, 4))["r0"] * scale) < (1.0 - 1e-4 * t) * f0:
+                    x = xn
                     improved = True
                     break
                 self._le, self._fs_prev = le0.copy(), fs0
                 t *= 0.5
             if not improved:
                 break
+            ev = self._evaluate(x.reshape(S, 4), jacobian=True)
         if not ok:  # the seed's small damped steps
             for _ in range(20000):
                 x = x + 0.1 * r
-                r, ev = res(x)
+                r = self._evaluate(x.reshape(S, 4))["r0"]
                 if np.all(np.abs(r) <= tol):
                     ok = True
                     break
             if not ok:
                 raise RuntimeError(f"{self.params.name}: equilibrium did not converge (residual {np.abs(r).max():.3g})")
+            ev = self._evaluate(x.reshape(S, 4), jacobian=True)
         self._q = x.reshape(S, 4)
-        self._evaluate(self._q)
-        self._since_eval = 0.0
+        self._linearise(ev)
         self._settled = True
-        self._out = None
 
     # ----------------------------------------------------------------------------- model
     def _refresh_sensor_lengths(self) -> None:
@@ -425,173 +572,151 @@ class SkinRobot:
                 lh[:, k] = self._circumferential_exact(np.full(self._S, lam[k]))[0]
             self._c_table = lh
         self._fs_prev = None
-        self._ev = None
-        self._out = None
+        self._need_eval = True  # the next step evaluates the loads with the new natural lengths
         self._settled = False
 
-    def _evaluate(self, q: np.ndarray) -> dict:
-        """Loads and predicted state at a state (eqs. 8.19-8.27), at the current pressures, with the
-        derivatives of the tensions and lengths in the pressures."""
-        S, M = self._S, self._M
-        k1, k2, lam, alpha = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    def _rows(self, B: int):
+        """Interface placement tiled for a batch of B states (cached per B)."""
+        r = self._rows_cache.get(B)
+        if r is None:
+            r = (np.tile(self._rho, (B, 1)), np.tile(self._b0, (B, 1)), np.tile(self._b1, (B, 1)), np.tile(self._l, B))
+            self._rows_cache[B] = r
+        return r
+
+    def _evaluate(self, q: np.ndarray, jacobian: bool = False) -> dict:
+        """Loads and predicted state at a state (eqs. 8.19-8.27), at the current pressures, with their
+        derivatives in the pressures; with ``jacobian`` also in the state: forward differences over a
+        batch of states (q, then q with one component moved by ``FD_STEP``), evaluated together. The
+        interface balance (eq. 8.11) is solved at q only; at the moved states the tensions follow its
+        derivative, dT/dL = k_int T' / (k_int + T') (T' = dT/dl_e), exact to first order, which is all a
+        derivative needs."""
+        S, M, n = self._S, self._M, self._n
+        self.evaluations += 1
+        Q = q[None] + self._fd_dq if jacobian else q[None]
+        B = Q.shape[0]
+        k1, k2, lam, alpha = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
         kappa = np.hypot(k1, k2)
         phi = np.arctan2(k2, k1)
-        lengths, off, tang, Th = curve_geometry(kappa, phi, lam, alpha, self._l, self._rho, self._b0, self._b1)
+        rho, b0, b1, lrow = self._rows(B)
+        L, off, tang, Th = curve_geometry(kappa.ravel(), phi.ravel(), lam.ravel(), alpha.ravel(), lrow, rho, b0, b1)
+        L = L.reshape(B, S, M)
+        L0 = L[0].reshape(-1)
         p = self._p_itf
+        p[self._act_index] = self._p_act
         a0, a1, a2 = self._quadratic(p)
         lstar = np.where(a2 > 0, -a1 / (2.0 * np.where(a2 > 0, a2, 1.0)), -np.inf)
-        le, T, dT, fa, fs, ok = balance_fast(lengths.reshape(-1), self._ikint, a0, a1, a2, self._inv_l0,
-                                             self._wt23, self._stable, self._le, self._fs_prev, lstar=lstar)
+        le, T, dT, fa, fs, ok = balance_fast(L0, self._ikint, a0, a1, a2, self._inv_l0, self._wt23, self._stable,
+                                             self._le, self._fs_prev, lstar=lstar)
         if not ok:  # safeguarded general solve
-            le, T, dT, fa, fs = balance_interfaces(lengths.reshape(-1), self._kint, p, self._poly, self._has_act,
-                                                   self._sens_l0, self._wt, self._has_sen, le, self._terms, self._ch)
+            le, T, dT, fa, fs = balance_interfaces(L0, self._kint, p, self._poly, self._has_act, self._sens_l0,
+                                                   self._wt, self._has_sen, le, self._terms, self._ch)
         self._le = le
         self._fs_prev = fs
-        # unit-tension loads on the top cap in top-section axes (d, b, t): F = -t, M = off x F
-        ud, ub = off[..., 0], off[..., 1]
-        tx, ty, tz = tang[..., 0], tang[..., 1], tang[..., 2]
-        mu_d, mu_b, mu_t = -ub * tz, ud * tz, -(ud * ty - ub * tx)
-        Tm = T.reshape(S, M)
-        Md = (Tm * mu_d).sum(axis=1)
-        Mb = (Tm * mu_b).sum(axis=1)
-        Mt = (Tm * mu_t).sum(axis=1)
-        Ft = -(Tm * tz).sum(axis=1)
-        # substrate, eq. 8.3c (fabric does not push)
-        Ft = Ft - self._k3 * np.maximum(0.0, lam * self._l - self._lsub)
-        if self._has_gravity:
-            if self._grav is None or np.any(np.abs(q - self._grav_q) > self.GRAVITY_REFRESH):
-                self._grav = self._gravity(kappa, phi, lam, alpha, Th)
-                self._grav_q = q.copy()
-            Mg, Fg = self._grav
-            Md = Md + Mg[:, 0]
-            Mb = Mb + Mg[:, 1]
-            Mt = Mt + Mg[:, 2]
-            Ft = Ft + Fg
-        cp, sp = np.cos(phi), np.sin(phi)
-        ikb = 1.0 / self._kb
-        qp = np.empty_like(q)
-        qp[:, 0] = (Mb * cp + Md * sp) * ikb
-        qp[:, 1] = (Mb * sp - Md * cp) * ikb
-        qp[:, 2] = 1.0 + Ft / self._ka
-        qp[:, 3] = self._l * Mt / self._kt
-        # pressure linearisation (between evaluations): dF/dp at fixed length, then through the spring
-        dfdp = self._dforce_dp(le, fa)
         den = 1.0 / (self._kint + dT)
-        infl = np.empty((S, M, 4))
-        ikb2 = ikb[:, None]
-        infl[..., 0] = (mu_b * cp[:, None] + mu_d * sp[:, None]) * ikb2
-        infl[..., 1] = (mu_b * sp[:, None] - mu_d * cp[:, None]) * ikb2
-        infl[..., 2] = -tz / self._ka[:, None]
-        infl[..., 3] = (self._l / self._kt)[:, None] * mu_t
-        if self._circ:
-            lh, dlh = self._circumferential_table(lam)
-        else:
-            lh = dlh = None
-        ev = {"lh": lh, "dlh": dlh, "q_pred": qp, "le": le, "tension": T, "f_act": fa, "f_sen": fs, "paths": lengths.reshape(-1),
-              "axial": Ft, "p": p.copy(), "dT_dp": dfdp * self._kint * den, "dle_dp": -dfdp * den,
-              "dfa_dp": dfdp, "dfa_dl": None, "lam": lam.copy(), "infl": infl}
-        self._ev = ev
-        self._out = None
+        Tb = T.reshape(S, M) + (self._kint * dT * den).reshape(S, M) * (L - L[0])
+        # loads of a unit tension on the top cap, top-section axes (d, b, t): F = -t, M = off x F;
+        # components (M_d, M_b, M_t, F_t)
+        tg = tang.reshape(B, S, M, 3)
+        ud, ub = off[..., 0].reshape(B, S, M), off[..., 1].reshape(B, S, M)
+        tx, ty, tz = tg[..., 0], tg[..., 1], tg[..., 2]
+        unit = np.stack((-ub * tz, ud * tz, ub * tx - ud * ty, -tz), axis=-1)  # (B, S, M, 4)
+        loads = (Tb[..., None, :] @ unit)[..., 0, :]
+        # substrate, eq. 8.3c (fabric does not push)
+        loads[..., 3] -= self._k3 * np.maximum(0.0, lam * self._l - self._lsub)
+        if self._has_gravity:
+            loads += self._gravity(kappa, phi, lam, alpha, Th.reshape(B, S))
+        # compliance, eq. 8.19, as a linear map of (M_d, M_b, M_t, F_t) in each segment's bending plane
+        C = np.tile(self._c_template, (B, 1, 1, 1))
+        ikb = 1.0 / self._kb
+        cpk, spk = np.cos(phi) * ikb, np.sin(phi) * ikb
+        C[..., 0, 0], C[..., 1, 0], C[..., 0, 1], C[..., 1, 1] = spk, cpk, -cpk, spk
+        qp = (loads[..., None, :] @ C)[..., 0, :]
+        qp[..., 2] += 1.0
+        infl = unit[0] @ C[0]  # d q_pred / d T_k at the state, (S, M, 4)
+        # pressures: dF/dp at a fixed length of the unclipped law (below the vertex l* eq. 8.6 is held
+        # at l*, whose own motion does not change F there), then the interface balance (eq. 8.11,
+        # G(l, p) = l + (F + F_sen) / k_int - L = 0) differentiated once and twice at a fixed path:
+        # l' = -F_p / D, l'' = -(F_ll l'^2 + 2 F_lp l') / D, D = k_int + dT/dl (the sensor's F_sen'' is
+        # left out: ~1e3 N/m^2 against the actuator's 2 c4 ~ 4e4 N/m^2)
+        lp = np.maximum(le, lstar)
+        f_un = a0 + lp * (a1 + a2 * lp)
+        s0, s1, s2 = self._aq[1, :, 0], self._aq[1, :, 1], self._aq[1, :, 2]
+        dfu = s0 + lp * (s1 + s2 * lp)
+        on = fa > 0.0
+        shaped = on & (le > lstar)
+        dfdp = np.where(on, dfu, 0.0)
+        le1 = -dfdp * den
+        le2 = -(2.0 * a2 * le1 + 2.0 * (s1 + 2.0 * s2 * lp)) * le1 * den * shaped
+        lam0 = lam[0]
+        ev = {"q": q.copy(), "p": p.copy(), "q_pred": qp[0], "r0": (qp[0] - q).reshape(-1), "le": le, "tension": T,
+              "f_act": fa, "f_sen": fs, "dT_dl": dT, "paths": L0, "axial": loads[0, :, 3], "lam": lam0.copy(),
+              "infl": infl, "dT_dp": -self._kint * le1, "dle_dp": le1, "d2le_dp2": le2, "d2T_dp2": -self._kint * le2,
+              "dle_dL": self._kint * den,
+              "dfu_dp": dfu, "f_unclipped": f_un}
+        ev["lh"], ev["dlh"] = self._circumferential_table(lam0) if self._circ else (None, None)
+        if jacobian:
+            h = self._fd_h[:, None]
+            ev["J"] = ((qp[1:] - qp[0]).reshape(n, n) / h).T
+            ev["dL_dq"] = ((L[1:] - L[0]).reshape(n, S * M) / h).T
         return ev
 
     def _quadratic(self, p):
-        """Actuator force as a0 + a1 l + a2 l^2 at the current pressures (eq. 8.6; eq. 8.5 is
-        A p (3 c l^2 / L0^2 - 1)); zero rows for interfaces without an actuator."""
-        p = np.maximum(p, 0.0)
-        c = self._poly
-        a0 = (c[:, 0] + c[:, 1] * p) * self._has_act
-        a1 = (c[:, 2] + c[:, 3] * p) * self._has_act
-        a2 = c[:, 4] * self._has_act
-        if self._ch is not None:
-            use = ~np.isnan(self._ch[:, 0])
-            A, cc, L0 = (np.where(use, self._ch[:, k], 1.0) for k in range(3))
-            a0 = np.where(use, -A * p, a0)
-            a1 = np.where(use, 0.0, a1)
-            a2 = np.where(use, 3.0 * A * cc * p / (L0 * L0), a2)
-        return a0, a1, a2
-
-    def _dforce_dp(self, le, fa):
-        pos = fa > 0.0
-        c = self._poly
-        p = np.maximum(self._p_itf, 0.0)
-        lstar = np.where(c[:, 4] > 0, -(c[:, 2] + c[:, 3] * p) / (2.0 * np.where(c[:, 4] > 0, c[:, 4], 1.0)), -np.inf)
-        d = c[:, 1] + c[:, 3] * np.maximum(le, lstar)  # envelope: at l < l*, dF(l*)/dp = c1 + c3 l*
-        if self._ch is not None:
-            use = ~np.isnan(self._ch[:, 0])
-            x = le / np.where(use, self._ch[:, 2], 1.0)
-            d = np.where(use, self._ch[:, 0] * (3.0 * self._ch[:, 1] * x * x - 1.0), d)
-        return np.where(pos, d, 0.0)
+        """(a0, a1, a2) of the actuator forces at gauge pressures p (see ``_aq``; p < 0 acts as 0)."""
+        a = self._aq[0] + self._aq[1] * np.maximum(p, 0.0)[:, None]
+        return a[:, 0], a[:, 1], a[:, 2]
 
     def _gravity(self, kappa, phi, lam, alpha, Th):
-        """Mean moments (top-section axes) and axial forces of the weights above each section (eqs.
-        8.21-8.24): caps and segments above as point loads, the own weight lumped (module docstring).
-        Scalar arithmetic: the stack is short and the vectors are 3-long."""
-        S = self._S
+        """Loads (M_d, M_b, M_t, F_t) of the weights above each section, moments resolved along the top
+        section's axes, for a batch of states ((B, S) arrays), eqs. 8.21-8.24: caps and segments above
+        as point loads, the own weight lumped (module docstring). Each segment's points are placed in
+        its base frame (eqs. 8.12-8.13, the arc's functions as in ``curve_geometry``), the frames chained
+        up the stack (eq. 8.15)."""
+        B, S = kappa.shape
+        ks = kappa + 1e-300
+        iks2 = 2.0 / ks
         sig = lam * self._l
-        thn = (kappa * sig)[:, None] * GL_NODES[None, :]
-        An = (sig[:, None] * GL_NODES) * (thn / 2) * np.sinc(thn / 2 / np.pi) ** 2
-        Bn = (sig[:, None] * GL_NODES) * np.sinc(thn / np.pi)
-        ang = phi[:, None] + alpha[:, None] * GL_NODES
-        cen_l = np.stack(((An * np.cos(ang)) @ GL_WEIGHTS, (An * np.sin(ang)) @ GL_WEIGHTS, Bn @ GL_WEIGHTS), axis=1).tolist()
-        gx, gy, gz = (float(v) for v in self._gvec)
-        R = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))  # rows
-        o = (0.0, 0.0, 0.0)
-        frames, pts = [], []
-
-        def mv(R, v):
-            return (R[0][0] * v[0] + R[0][1] * v[1] + R[0][2] * v[2], R[1][0] * v[0] + R[1][1] * v[1] + R[1][2] * v[2],
-                    R[2][0] * v[0] + R[2][1] * v[1] + R[2][2] * v[2])
-
-        def mm(A, B):
-            return tuple(tuple(A[i][0] * B[0][j] + A[i][1] * B[1][j] + A[i][2] * B[2][j] for j in range(3)) for i in range(3))
-
-        for i in range(S):
-            th, l_ = float(Th[i]), float(sig[i])
-            cT, sT = math.cos(th), math.sin(th)
-            A = l_ * float(_vers(th))
-            Bv = l_ * float(np.sinc(th / math.pi))
-            ps = float(phi[i] + alpha[i])
-            c, s_ = math.cos(ps), math.sin(ps)
-            cap = float(self._caplen[i])
-            ez = (R[0][2], R[1][2], R[2][2])
-            o1 = (o[0] + ez[0] * cap, o[1] + ez[1] * cap, o[2] + ez[2] * cap)
-            axes_l = ((cT * c, -s_, sT * c), (cT * s_, c, sT * s_), (-sT, 0.0, cT))
-            ax = mm(R, axes_l)
-            tl = mv(R, (A * c, A * s_, Bv))
-            tip = (o1[0] + tl[0], o1[1] + tl[1], o1[2] + tl[2])
-            cl = mv(R, cen_l[i])
-            cen = (o1[0] + cl[0], o1[1] + cl[1], o1[2] + cl[2])
-            t = (ax[0][2], ax[1][2], ax[2][2])
-            top = (tip[0] + t[0] * cap / 2, tip[1] + t[1] * cap / 2, tip[2] + t[2] * cap / 2)
-            bot = (o1[0] - ez[0] * cap / 2, o1[1] - ez[1] * cap / 2, o1[2] - ez[2] * cap / 2)
-            pts.append((bot, cen, top))
-            frames.append((ax, tip, cen))
-            o = (tip[0] + t[0] * cap, tip[1] + t[1] * cap, tip[2] + t[2] * cap)
-            cp_, sp_ = math.cos(float(phi[i])), math.sin(float(phi[i]))
-            R = mm(ax, ((cp_, sp_, 0.0), (-sp_, cp_, 0.0), (0.0, 0.0, 1.0)))
-        Mg = np.empty((S, 3))
-        Fg = np.empty(S)
-        m_ab = 0.0
-        mx = [0.0, 0.0, 0.0]
-        mcap, mel = self._mcap.tolist(), self._mel.tolist()
-        for i in range(S - 1, -1, -1):
-            ax, tip, cen = frames[i]
-            if i + 1 < S:
-                b1, c1, _ = pts[i + 1]
-                m_ab += mcap[i + 1] + mel[i + 1]
-                for k in range(3):
-                    mx[k] += mcap[i + 1] * b1[k] + mel[i + 1] * c1[k]
-            top = pts[i][2]
-            m_ab += mcap[i]
-            for k in range(3):
-                mx[k] += mcap[i] * top[k]
-            q4 = mel[i] / 4.0
-            r = [mx[k] - cen[k] * m_ab + (tip[k] - cen[k]) * q4 for k in range(3)]
-            mom = (r[1] * gz - r[2] * gy, r[2] * gx - r[0] * gz, r[0] * gy - r[1] * gx)
-            for k in range(3):  # resolve along the top axes (columns of ax)
-                Mg[i, k] = ax[0][k] * mom[0] + ax[1][k] * mom[1] + ax[2][k] * mom[2]
-            Fg[i] = (ax[0][2] * gx + ax[1][2] * gy + ax[2][2] * gz) * (m_ab + mel[i] / 2.0)
-        return Mg, Fg
+        thn = (ks * sig)[..., None] * GL_NODES
+        sh = np.sin(0.5 * thn)
+        e = np.exp(1j * (phi[..., None] + alpha[..., None] * GL_NODES))
+        cxy = ((iks2[..., None] * sh * sh) * e) @ GL_WEIGHTS  # centroid of the arc, x + i y
+        cz = (np.sin(thn) @ GL_WEIGHTS) / ks + self._caplen
+        cT, sT = np.cos(Th), np.sin(Th)
+        sh = np.sin(0.5 * Th)
+        A = iks2 * sh * sh
+        eps = np.exp(1j * (phi + alpha))
+        c, s_ = eps.real, eps.imag
+        # top-section axes (columns d, b, t) in the segment's base frame: Rz(phi + alpha) Ry(Theta)
+        Rl = np.stack((cT * c, -s_, sT * c, cT * s_, c, sT * s_, -sT, np.zeros_like(cT), cT), axis=-1).reshape(B, S, 3, 3)
+        t = Rl[..., :, 2]
+        pts = np.empty((B, S, 4, 3))  # tip of the cylinder, centroid, top cap, next segment's origin
+        pts[..., 0, 0], pts[..., 0, 1], pts[..., 0, 2] = A * c, A * s_, self._caplen + sT / ks
+        pts[..., 1, 0], pts[..., 1, 1], pts[..., 1, 2] = cxy.real, cxy.imag, cz
+        pts[..., 2, :] = pts[..., 0, :] + t * self._halfcap
+        pts[..., 3, :] = pts[..., 0, :] + t * (2.0 * self._halfcap)
+        bot = np.zeros((B, S, 3))  # bottom cap
+        bot[..., 2] = self._halfcap[:, 0]
+        ax = Rl.copy()
+        if S > 1:
+            cp, sp = np.cos(phi), np.sin(phi)
+            Rz = np.zeros((B, S, 3, 3))  # top section's axes -> the next segment's base frame
+            Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1], Rz[..., 2, 2] = cp, sp, -sp, cp, 1.0
+            Rn = Rl @ Rz
+            R, o = Rn[:, 0], pts[:, 0, 3]
+            for i in range(1, S):
+                pts[:, i] = o[:, None, :] + pts[:, i] @ np.swapaxes(R, -1, -2)
+                bot[:, i] = o + R[..., :, 2] * self._halfcap[i]
+                ax[:, i] = R @ Rl[:, i]
+                if i + 1 < S:
+                    R, o = R @ Rn[:, i], pts[:, i, 3]
+        tip, cen, top = pts[..., 0, :], pts[..., 1, :], pts[..., 2, :]
+        mc, me = self._mcap[:, None], self._mel[:, None]
+        first = mc * (bot + top) + me * cen  # first moment of each segment's caps and elastomer
+        above = np.cumsum(first[:, ::-1], axis=1)[:, ::-1] - first
+        r = above + mc * top - cen * self._m_above[:, None] + (tip - cen) * (me / 4.0)
+        out = np.empty((B, S, 4))
+        out[..., :3] = ((r @ self._g_cross)[..., None, :] @ ax)[..., 0, :]  # r x g along the top axes
+        out[..., 3] = (ax[..., :, 2] @ self._gvec) * (self._m_above + self._mel / 2.0)
+        return out
 
     def _circumferential_exact(self, lam):
         r = self._c_r * lam[self._c_seg] ** (-self._c_nu)
@@ -614,48 +739,38 @@ class SkinRobot:
         a, b = self._c_table[rows, i0], self._c_table[rows, i0 + 1]
         return a + (b - a) * w, (b - a) * self._c_table_inv
 
-    def _circumferential(self, lam_per_segment):
-        """(l_h, Delta_skin) of the circumferential sensors at a lambda per segment."""
-        lh, _ = self._circumferential_table(lam_per_segment)
-        lam = lam_per_segment[self._c_seg]
-        loop = 2.0 * math.pi * self._c_r * lam ** (-self._c_nu)
-        return lh, loop - self._c_tab - lh
-
-    def _outputs(self) -> dict:
-        """Interface lengths and forces at the current pressures (last evaluation + linearisation)."""
-        if self._ev is None:
-            self._evaluate(self._q)
-        if self._out is None:
-            ev = self._ev
-            dp = self._p_itf - ev["p"]
-            le = ev["le"] + ev["dle_dp"] * dp
-            fa = np.maximum(0.0, ev["f_act"] + ev["dfa_dp"] * dp)
-            t = ev["tension"] + ev["dT_dp"] * dp
-            self._out = {"le": le, "f_act": fa, "tension": t}
-        return self._out
+    def _interfaces_now(self):
+        """(l_e, tension, actuator force) of every interface at the current state and pressures: the
+        last evaluation, linearised (the tension through the balance's derivative, the actuator's
+        force as the tension less the sensor's)."""
+        ev = self._ev
+        dq = (self._current_q() - ev["q"]).reshape(-1)
+        dL = ev["dL_dq"] @ dq
+        dp = np.zeros(self._S * self._M)
+        dp[self._act_index] = np.maximum(self._p_act, 0.0)
+        dp -= ev["p"]
+        le = ev["le"] + ev["dle_dL"] * dL + (ev["dle_dp"] + 0.5 * ev["d2le_dp2"] * dp) * dp
+        T = ev["tension"] + (ev["dT_dl"] * ev["dle_dL"]) * dL + (ev["dT_dp"] + 0.5 * ev["d2T_dp2"] * dp) * dp
+        fs = sensor_force_fast(le, self._sens_l0, self._wt * self._has_sen, self._terms)[0]
+        return le, T, np.maximum(T - fs, 0.0) * self._has_act
 
     # --------------------------------------------------------------------------- outputs
     def actuator_lengths_m(self) -> np.ndarray:
         """Length of each actuator (m), ``actuator_names`` order (eq. 8.30)."""
-        return self._outputs()["le"][self._act_index]
+        return self._outvec()[self._out_a].copy()
 
     def actuator_forces_n(self) -> np.ndarray:
         """Force of each actuator (N), ``actuator_names`` order."""
-        return self._outputs()["f_act"][self._act_index]
+        return self._interfaces_now()[2][self._act_index]
 
     def interface_tensions_n(self) -> np.ndarray:
         """Tension through each interface (N), (skin, index) order."""
-        return self._outputs()["tension"].copy()
+        return self._interfaces_now()[1]
 
     def sensor_lengths_m(self) -> np.ndarray:
         """Length of each sensor (m), ``sensor_names`` order (eq. 8.27; circumferential: sect. 7.4.1)."""
-        le = self._outputs()["le"]
-        out = np.empty(self.n_sensors)
-        out[self._sel_itf] = le[self._sens_itf[self._sel_itf]]
-        if self._circ:
-            ev = self._ev
-            out[self._circ_n] = ev["lh"] + ev["dlh"] * (self._q[self._c_seg, 2] - ev["lam"][self._c_seg])
-        if np.any(out > self._max_seen):
+        out = self._outvec()[self._out_s].copy()
+        if (out > self._max_seen).any():
             self._track_stretch(out)
         return out
 
@@ -667,8 +782,10 @@ class SkinRobot:
         self._refresh_sensor_lengths()
 
     def sensor_capacitances_f(self) -> np.ndarray:
-        """C = C0 l / l_init of each sensor (F)."""
-        return self.sensor_lengths_m() * self._c_per_m
+        """C = C0 l / l_init of each sensor (F). Kept until the robot moves: the boards read one at a time."""
+        if self._caps is None:
+            self._caps = self.sensor_lengths_m() * self._c_per_m
+        return self._caps.copy()
 
     def sensor_skin(self, sensor: int) -> int:
         """Index of the skin (= segment) a sensor belongs to."""
@@ -708,21 +825,21 @@ class SkinRobot:
         """Per skin: mean unobserved circumferential stretch Delta_skin of its circumferential sensors."""
         if not self._circ:
             return np.zeros(self._S)
-        _, d = self._circumferential_exact(self._q[:, 2])
+        _, d = self._circumferential_exact(self._current_q()[:, 2])
         return np.array([d[self._c_seg == i].mean() if np.any(self._c_seg == i) else 0.0 for i in range(self._S)])
 
     def segment_states(self) -> list[tuple[float, float, float, float]]:
-        return [tuple(float(v) for v in row) for row in self._q]
+        return [tuple(float(v) for v in row) for row in self._current_q()]
 
     def curvatures_xy_per_m(self) -> list[tuple[float, float]]:
         """(kappa_x, kappa_y) of each segment: (kappa_e1, kappa_e2), eq. 7.1's axes (see the layout)."""
-        return [(float(r[0]), float(r[1])) for r in self._q]
+        return [(float(r[0]), float(r[1])) for r in self._current_q()]
 
     def segment_transforms(self) -> list[np.ndarray]:
         """World pose of each segment's top (eqs. 8.14-8.15)."""
         out = []
         a = np.eye(4)
-        for q, p in zip(self._q, self.params.segments):
+        for q, p in zip(self._current_q(), self.params.segments):
             a = a @ segment_transform(q, p)
             out.append(a)
         return out
@@ -732,16 +849,13 @@ class SkinRobot:
         return self.segment_transforms()[-1][:3, 3].copy()
 
     def axial_forces_n(self) -> np.ndarray:
-        """Axial force on each segment (N, tension positive) at the current state."""
-        if self._ev is None:
-            self._evaluate(self._q)
+        """Axial force on each segment (N, tension positive) at the last evaluation of the loads (at most
+        ``evaluation_interval_s`` ago)."""
         return self._ev["axial"].copy()
 
     def buckling_warnings(self) -> list[str]:
         """Segments whose compressive load exceeds the Timoshenko buckling force (eq. 8.31)."""
         out = []
-        if self._ev is None:
-            self._evaluate(self._q)
         for i, f in enumerate(self._ev["axial"]):
             if -f > self._fb[i]:
                 out.append(f"segment {i + 1} ({self.params.segments[i].material.name}): compressive load "

@@ -267,3 +267,98 @@ def test_instruments():
     ruler = Ruler(r)
     d = ruler.delta_skin_m()
     assert d.shape == (1,) and 0.0 <= d[0] <= 0.003 and d[0] % 0.0005 == pytest.approx(0.0, abs=1e-12)
+
+
+def exact_motion(robot, pressures, t_end, dt=0.005, substeps=5):
+    """Reference for the fast path: dq/dt = (q_pred(q, p) - q) / tau by classical RK4 with the exact
+    loads (``_evaluate`` at every stage, no linearisation), substeps of dt / substeps, ``pressures(t)``
+    held over each dt. Returns per dt the curvatures (kappa_e1, kappa_e2 of each segment) and the
+    actuator and sensor lengths at the exact interface balance."""
+    tau = robot.params.time_constant_s
+    q = robot._current_q()
+    out = []
+    h = dt / substeps
+
+    def f(x):
+        return (robot._evaluate(x)["q_pred"] - x) / tau
+
+    for i in range(int(round(t_end / dt))):
+        robot._p_act = np.asarray(pressures(i * dt), float)
+        for _ in range(substeps):
+            k1 = f(q)
+            k2 = f(q + h / 2 * k1)
+            k3 = f(q + h / 2 * k2)
+            k4 = f(q + h * k3)
+            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        ev = robot._evaluate(q)
+        ls = np.empty(robot.n_sensors)
+        ls[robot._sel_itf] = ev["le"][robot._sens_itf[robot._sel_itf]]
+        ls[robot._circ_n] = ev["lh"]
+        out.append((q[:, :2].ravel(), ev["le"][robot._act_index], ls))
+    return [np.array(x) for x in zip(*out)]
+
+
+def fast_motion(robot, pressures, t_end, dt=0.005):
+    out = []
+    for i in range(int(round(t_end / dt))):
+        robot.set_pressures_pa(pressures(i * dt))
+        robot.step(dt)
+        out.append((np.array(robot.curvatures_xy_per_m()).ravel(), robot.actuator_lengths_m(), robot.sensor_lengths_m()))
+    return [np.array(x) for x in zip(*out)]
+
+
+def smooth_pressures(t, periods=(3.1, 4.3, 5.7, 2.6, 6.9, 3.7, 4.9, 2.9)):
+    """Each of 8 regulators on its own raised cosine 0-25 psi, as the host's feedforward updates them
+    every 10 ms (held in between)."""
+    t = math.floor(t / 0.01 + 1e-9) * 0.01
+    ph = np.linspace(0.0, 2 * math.pi, 8, endpoint=False) + math.pi
+    return 12.5 * PSI_PA * (1 - np.cos(2 * math.pi * t / np.array(periods) + ph))
+
+
+def test_fast_path_follows_the_exact_motion():
+    # 1.5 s of skin-2seg under 8 pressure curves (actuators switching on and off): the linearised
+    # closed-form steps against RK4 on the exact loads
+    fast = build_robot("skin-2seg", rng=np.random.default_rng(4))
+    ref = build_robot("skin-2seg", rng=np.random.default_rng(4))
+    k, la, ls = fast_motion(fast, smooth_pressures, 1.5)
+    k0, la0, ls0 = exact_motion(ref, smooth_pressures, 1.5)
+    assert np.abs(k - k0).max() < 0.01  # m^-1
+    assert np.abs(la - la0).max() < 0.05e-3 and np.abs(ls - ls0).max() < 0.05e-3
+    assert fast.evaluations < 0.4 * 300  # far fewer evaluations than 5 ms steps
+
+
+def test_fast_path_settles_on_the_exact_equilibrium_along_a_pressure_trajectory():
+    # pressures move along a trajectory and hold at points of it; at each hold the fast path must
+    # come to rest on the equilibrium equilibrate() solves directly, then cost nothing
+    r = build_robot("skin-2seg", rng=np.random.default_rng(5))
+    exact = build_robot("skin-2seg", rng=np.random.default_rng(5))
+    t = 0.0
+    for hold in (0.7, 1.9, 3.2, 4.4):
+        while t < hold:
+            r.set_pressures_pa(smooth_pressures(t))
+            r.step(0.005)
+            t += 0.005
+        p = smooth_pressures(hold)
+        r.set_pressures_pa(p)
+        for _ in range(600):
+            r.step(0.005)
+        assert r.settled
+        exact.set_pressures_pa(p)
+        exact.equilibrate()
+        assert np.abs(np.array(r.segment_states()) - np.array(exact.segment_states())).max() < 1e-4
+        assert np.abs(r.sensor_lengths_m() - exact.sensor_lengths_m()).max() < 1e-7
+        n = r.evaluations
+        for _ in range(100):
+            r.set_pressures_pa(p)
+            r.step(0.005)
+            r.actuator_lengths_m()
+        assert r.evaluations == n
+
+
+def test_matrix_exponential_fallback_matches_the_modal_steps():
+    a, b = build_robot("skin-2seg"), build_robot("skin-2seg")
+    b.MODAL_COND_MAX = 0.0  # every linearisation takes the fallback
+    ka, la, _ = fast_motion(a, smooth_pressures, 0.5)
+    kb, lb, _ = fast_motion(b, smooth_pressures, 0.5)
+    assert b._lam is None and a._lam is not None
+    assert np.abs(ka - kb).max() < 1e-8 and np.abs(la - lb).max() < 1e-10  # rounding apart
