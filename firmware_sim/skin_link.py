@@ -4,14 +4,15 @@ capacitive sensor boards, in virtual time.
 - Pressures in, lengths out: at each tick the pneumatic side is brought up to now, the chambers'
   gauge pressures go to the robot, the robot moves towards its equilibrium for the elapsed time, and
   its actuator lengths are imposed on the chambers (so a bending segment changes the gas volume the
-  regulators fill). A length change smaller than `LENGTH_EPS_M` is not passed on: it would only make
-  the pneumatic plant re-derive its volumes for nothing.
-- Capacitances out: a board's measurement asks for its sensor's capacitance at its start instant;
-  the link first brings the robot up to that instant, so a reading is never staler than the
-  measurement itself.
-- Ticks every `TICK_NS` while the robot runs. 5 ms is far below the robot's own approach time to
-  equilibrium (`plants/skin_robot.py`) and half the host's 10 ms sampling, and above the regulators'
-  2 ms pneumatic ticks, whose pressure changes it integrates over.
+  regulators fill). A length change smaller than `LENGTH_EPS_M` is not passed on: 20 um of a 120 mm
+  McKibben changes its gas volume by under 0.03 % and its pressure by under 60 Pa, a twentieth of
+  the regulator's 1-count quantum (~1 kPa), while every change passed on wakes that chamber's
+  pneumatic network.
+- Capacitances out: a board's measurement takes its sensor's capacitance from the robot's state
+  at the last tick (a zero-order hold of the robot at the tick rate).
+- Ticks every `TICK_NS`. 10 ms is a seventh of the robot's 70 ms approach time to equilibrium
+  (`plants/skin_robot.py`, which steps that lag exactly whatever the step), the host's own
+  sampling period, and five of the regulators' 2 ms pneumatic ticks, whose pressures it samples.
 
 Instruments (`TensileFixtureControl`, `ActuatorFixtureControl`): the Instron of seed 7.3.1/7.3.2
 addressed by the I2C address of the board the host knows the part by. While the fixture holds a
@@ -28,10 +29,10 @@ from bus.clock import MS, S, Event, Simulator
 from firmware_sim.pneumatic_link import PneumaticLink
 from plants.mckibben import McKibben
 
-#: how often the robot follows the pressures while it runs
-TICK_NS = 5 * MS
-#: smallest actuator length change passed on to the pneumatic chambers (1 um: 0.001 % of volume)
-LENGTH_EPS_M = 1e-6
+#: how often the robot follows the pressures
+TICK_NS = 10 * MS
+#: smallest actuator length change passed on to the pneumatic chambers (see the module docstring)
+LENGTH_EPS_M = 20e-6
 
 
 class SkinLink:
@@ -94,7 +95,6 @@ class SkinLink:
             held = self._held_sensors.get(sensor)
             if held is not None:
                 return float(self.robot.loose_sensor_capacitance_f(sensor, held))
-            self.advance_to(t_ns)
             return float(self.robot.sensor_capacitances_f()[sensor])
         return source
 
