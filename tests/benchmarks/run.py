@@ -13,6 +13,10 @@ Run from the repository root:   python -m tests.benchmarks.run  [--quick]
    gains) for 120 s of virtual time: ±30° steps, one after the other, through `softloop://`.
 5. The gain search of sect. 4.8 (27 gain sets x the ten reference signals, 10 s off between) in
    fast mode with both cores (`tune(..., jobs=2)`): its wall time (skipped with --quick).
+6. Real-time factor of `skin-2seg` (8 asm-2018 regulators, 12 capacitive boards) tracking the
+   spiral of seed 8.5.2 for 60 s of virtual time (10 s with --quick) under one combined
+   feedforward + feedback controller per segment (generalized Kb = 60 kN mm^2, seed 7.4.2),
+   through `softloop://` after a shortened calibration that is not timed.
 """
 
 from __future__ import annotations
@@ -33,6 +37,11 @@ from host.beam_calibration import Calibration
 from host.beam_control import PAPER_GAINS, run_closed_loop
 from host.beam_references import Phase, Program, step
 from host.beam_tuning import tune
+from host.skin import Skin, lab_layouts
+from host.skin_calibration import calibrate as skin_calibrate
+from host.skin_control import track
+from host.skin_learning import kn_mm2_to_n_m2
+from host.skin_references import spiral
 
 
 def profile_rtf(hold_s: float, ramp_s: float) -> tuple[float, float, float]:
@@ -121,6 +130,21 @@ def gain_search_wall_s(jobs: int) -> tuple[float, int]:
     return time.perf_counter() - w0, len(result.results)
 
 
+#: the shortened calibration of tests/host/test_skin_e2e.py (two sweeps in 5 mm steps)
+QUICK_SKIN_CALIBRATION = dict(sensor_repeats=2, sensor_lengths_mm=[95.0 + 5.0 * k for k in range(6)],
+                              actuator_lengths_mm=[110.0 - 5.0 * k for k in range(9)])
+
+
+def skin_spiral_rtf(duration_s: float) -> tuple[float, float, float]:
+    with Firmata.open("softloop://skin-2seg", timeout_s=10) as board:
+        cal = skin_calibrate(board, lab_layouts(2), **QUICK_SKIN_CALIBRATION)
+        skins = [Skin(board, s.layout, s) for s in cal.skins]
+        v0, w0 = board.port.virtual_time_s, time.perf_counter()
+        track(board, skins, spiral(duration_s), "combined", kb_n_m2=kn_mm2_to_n_m2(60.0))
+        v, w = board.port.virtual_time_s - v0, time.perf_counter() - w0
+    return v, w, v / w
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter protocol and fewer sizes")
@@ -144,6 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         wall, n = gain_search_wall_s(jobs=2)
         print(f"gain search (sect. 4.8, {n} gain sets x 10 signals, 2 workers): {wall:.0f} s wall "
               f"({wall / 60:.1f} min)")
+    v, w, rtf = skin_spiral_rtf(10.0 if args.quick else 60.0)
+    print(f"skin-2seg tracking the spiral (combined control, 8 regulators, 12 boards): {v:.1f} s virtual "
+          f"in {w:.2f} s wall -> real-time factor {rtf:.1f}")
     return 0
 
 
