@@ -40,6 +40,7 @@ from typing import Any, Callable, Protocol, Sequence, TextIO
 import numpy as np
 from scipy import stats
 
+from host.jsonfile import read_json
 from host.beam import (ADS1115_ADDRESS, ANGLE_LIMIT_DEG, FULL_SCALE_DEG, GAUGE_CHANNELS, GAUGE_PGA,
                        BeamSensor, SMADrivers, check_angle, instruments_of)
 from host.errors import ExperimentError
@@ -172,15 +173,7 @@ class Calibration:
 
     @classmethod
     def load(cls, path: str | Path) -> "Calibration":
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ValueError(f"cannot read calibration {path}: {exc.strerror or exc}") from None
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
-        return cls.from_dict(doc, str(path))
+        return cls.from_dict(read_json(path, "calibration"), str(path))
 
 
 def load_calibration(path: str | Path) -> Calibration:

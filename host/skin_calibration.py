@@ -50,6 +50,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence, TextIO
 
 import numpy as np
 
+from host.jsonfile import read_json
 from host.capsensor import SATURATED, CapSensor, CapStream, interleave
 from host.errors import ExperimentError, HostError
 from host.firmata import Firmata
@@ -312,15 +313,7 @@ class Calibration:
 
     @classmethod
     def load(cls, path: str | Path) -> "Calibration":
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ValueError(f"cannot read calibration {path}: {exc.strerror or exc}") from None
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
-        return cls.from_dict(doc, str(path))
+        return cls.from_dict(read_json(path, "calibration"), str(path))
 
 
 def _finite(obj):

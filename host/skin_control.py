@@ -342,6 +342,15 @@ def _sensor_text(state: State) -> str:
     return " ".join(f"{axis}:{','.join(map(str, used))}" for axis, used in sorted(state.used.items()))
 
 
+def _prepare(skins: Sequence[Skin]) -> None:
+    """Before a run: every board answers, the regulators are set up, the sensors' filters start anew."""
+    for s in skins:
+        s.ensure_present()
+        s.setup_regulators()
+        for sensor in s.all_sensors():
+            sensor.reset()
+
+
 def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequence[Reference],
           controller: str, *, kb_n_m2: float | None | Sequence[float | None] = None, max_psi: float = MAX_PSI,
           truth: bool = False, kp: float = KP, kd: float = KD,
@@ -360,11 +369,7 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
     duration = max(r.duration_s for r in refs)
     vented = False
     try:
-        for s in skins:
-            s.ensure_present()
-            s.setup_regulators()
-            for sensor in s.all_sensors():
-                sensor.reset()
+        _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
             cmd = Commander(stream, skins)
             t0 = None
@@ -440,11 +445,7 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
                 raise ValueError(f"pressure {p:g} psi is outside {MIN_PSI:g}-{MAX_PSI:g} psi")
     camera = (instruments_of(firmata) or {}).get("camera") if truth else None
     try:
-        for s in skins:
-            s.ensure_present()
-            s.setup_regulators()
-            for sensor in s.all_sensors():
-                sensor.reset()
+        _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
             cmd = Commander(stream, skins)
             for s, ps in zip(skins, pressures_psi):

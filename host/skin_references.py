@@ -90,30 +90,35 @@ def state_for_tip(x: float, y: float, l_seg: float) -> tuple[float, float]:
     return k * x / rho, k * y / rho
 
 
-def square(duration_s: float = 40.0, l_seg: float = 0.1, kappa_max: float = SPIRAL_KAPPA_MAX,
-           turns: float = SPIRAL_TURNS) -> Reference:
+def _tip_path(name: str, duration_s: float, l_seg: float, kappa_max: float, turns: float,
+              unit: Callable[[float], tuple[float, float]]) -> Reference:
+    """A tip path of `turns` turns of the closed curve `unit(theta)` (unit size), growing linearly to
+    the tip offset of `kappa_max`."""
     _check(duration_s, kappa_max)
     a_max = tip_offset(kappa_max, l_seg)
 
     def at(t: float) -> tuple[float, float]:
         u = t / duration_s
-        a, th = a_max * u, 2 * math.pi * turns * u
-        c, s = math.cos(th), math.sin(th)
-        m = max(abs(c), abs(s))
-        return state_for_tip(a * c / m, a * s / m, l_seg)
-    return Reference("square", duration_s, at)
+        x, y = unit(2 * math.pi * turns * u)
+        return state_for_tip(a_max * u * x, a_max * u * y, l_seg)
+    return Reference(name, duration_s, at)
+
+
+def _unit_square(th: float) -> tuple[float, float]:
+    c, s = math.cos(th), math.sin(th)
+    m = max(abs(c), abs(s))
+    return c / m, s / m
+
+
+def square(duration_s: float = 40.0, l_seg: float = 0.1, kappa_max: float = SPIRAL_KAPPA_MAX,
+           turns: float = SPIRAL_TURNS) -> Reference:
+    return _tip_path("square", duration_s, l_seg, kappa_max, turns, _unit_square)
 
 
 def infinity(duration_s: float = 40.0, l_seg: float = 0.1, kappa_max: float = SPIRAL_KAPPA_MAX,
              turns: float = SPIRAL_TURNS) -> Reference:
-    _check(duration_s, kappa_max)
-    a_max = tip_offset(kappa_max, l_seg)
-
-    def at(t: float) -> tuple[float, float]:
-        u = t / duration_s
-        a, th = a_max * u, 2 * math.pi * turns * u
-        return state_for_tip(a * math.sin(th), a * math.sin(th) * math.cos(th), l_seg)
-    return Reference("infinity", duration_s, at)
+    return _tip_path("infinity", duration_s, l_seg, kappa_max, turns,
+                     lambda th: (math.sin(th), math.sin(th) * math.cos(th)))
 
 
 def by_name(name: str, *, duration_s: float | None = None, kappa: float | None = None, phi_rad: float = 0.0,
