@@ -186,3 +186,22 @@ def test_a_good_hand_written_skin_rig_builds(tmp_path):
     path.write_text(SKIN)
     rig = build_rig(str(path))
     assert sorted(rig.bus.targets()) == [10, 11, 12, 13, 20]
+
+
+def test_the_twisting_skin_twists_the_segment_and_the_parallel_skin_does_not():
+    """Issue 3 / Fig. 8.11: the same pair of actuators inflated through their regulators (manual
+    inflate, then hold) twists the segment under a twisting skin and leaves it untwisted under a
+    parallel one."""
+    twist = {}
+    for name in ("skin-twist", "skin-2seg"):
+        rig = started(name)
+        for address in (10, 12):                # actuators 1 and 3 of the first skin
+            manual(rig, address, INFLATE)
+        rig.sim.run(until=rig.sim.now + int(0.3 * S))
+        for address in (10, 12):
+            manual(rig, address, HOLD)
+        rig.sim.run(until=rig.sim.now + int(1.5 * S))
+        assert rig.actuators["skin1.a1"].pressure_pa > 50e3
+        twist[name] = rig.skin_robots["robot"].segment_states()[0][3]      # alpha, rad
+    assert abs(twist["skin-twist"]) > 0.1
+    assert abs(twist["skin-2seg"]) < 1e-6

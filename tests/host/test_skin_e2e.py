@@ -38,12 +38,12 @@ QUICK = dict(sensor_repeats=2, sensor_lengths_mm=[95.0 + 5.0 * k for k in range(
 
 
 class Robot:
-    def __init__(self, material: str):
+    def __init__(self, material: str | None = None, url: str = URL, n_skins: int = 1):
         from host.skin import Skin, lab_layouts
         from host.skin_calibration import calibrate
-        self.url = f"{URL}?material={material}"
+        self.url = url if material is None else f"{url}?material={material}"
         self.board = Firmata.open(self.url, timeout_s=10)
-        self.cal = calibrate(self.board, lab_layouts(1), **QUICK)
+        self.cal = calibrate(self.board, lab_layouts(n_skins), **QUICK)
         self.skins = [Skin(self.board, s.layout, s) for s in self.cal.skins]
         self._learned = None
 
@@ -113,6 +113,21 @@ def test_learned_stiffness_order_and_dragon_skin(dragon, smooth):
     "2.6 N; so eq. 7.3 at the sensor-derived length overstates F and eq. 7.2 overstates Kb"))
 def test_learned_stiffness_smooth_sil_within_25_percent(smooth):
     assert smooth.learned[0].kb_kn_mm2 == pytest.approx(105.0, rel=0.25)
+
+
+def test_two_segments_the_bottom_learns_a_stiffer_segment_than_alone(smooth):
+    """7.4.3: with the Dragon Skin segment on top, the Smooth-Sil segment below learns a larger Kb
+    than on its own (thesis 140 against 100-105 kN mm^2): it carries the top's weight."""
+    two = Robot(url="softloop://skin-2seg", n_skins=2)
+    try:
+        bottom, top = two.learned                  # skin 1 is the bottom segment's
+        alone = smooth.learned[0].kb_kn_mm2
+        print(f"skin-2seg learned Kb: bottom {bottom.kb_kn_mm2:.0f}, top {top.kb_kn_mm2:.0f} kN mm^2; "
+              f"Smooth-Sil alone {alone:.0f}")
+        assert bottom.kb_kn_mm2 > 1.1 * alone
+        assert top.kb_kn_mm2 < bottom.kb_kn_mm2    # Dragon Skin is the softer segment
+    finally:
+        two.close()
 
 
 def _run(robot, controller, kb=None, ref=None):
