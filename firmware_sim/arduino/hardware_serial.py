@@ -63,9 +63,7 @@ class HardwareSerial:
         self.baud = None
 
     def available(self) -> int:
-        self.uno.charge(1_000)
-        self.uno.sync()
-        self.uno.note_input()
+        self.uno.read_input(1_000)
         if self._rx:
             self.uno.output()  # the sketch will act on what it sees
         return len(self._rx)
@@ -74,18 +72,14 @@ class HardwareSerial:
         return max(0, RING_CAPACITY - self._tx_ring_fill(self.uno.t))
 
     def read(self) -> int:
-        self.uno.charge(2_000)
-        self.uno.sync()
-        self.uno.note_input()
+        self.uno.read_input(2_000)
         if not self._rx:
             return -1
         self.uno.output()
         return self._rx.popleft()
 
     def peek(self) -> int:
-        self.uno.charge(1_000)
-        self.uno.sync()
-        self.uno.note_input()
+        self.uno.read_input(1_000)
         return self._rx[0] if self._rx else -1
 
     def write(self, data: int | bytes | bytearray | str) -> int:
@@ -123,6 +117,10 @@ class HardwareSerial:
         return self.write(_format(value, base) + "\r\n")
 
     # --- internals --------------------------------------------------------------------------
+    def rx_waiting(self) -> int:
+        """Bytes in the RX ring, for the runtime (no CPU time, no sync: not a sketch call)."""
+        return len(self._rx)
+
     def _in_flight(self, t: int) -> int:
         line = self.uno.tx_line
         remaining = line.idle_at() - t

@@ -30,6 +30,20 @@ what Arduino sketches are written to do, provided a pass that changes the sketch
 without I/O says so (`Sketch.state_changed()`); a sketch that counts loop passes as a clock must
 set `spin_exact = True` and pays a Python call per pass.
 
+A pass *with* an effect (a report, a consumed serial byte) is followed by a pass that runs in full,
+and that pass is often idle: it only finds the RX ring empty and millis() short of the sampling
+time, then sleeps. A sketch can say so (`Sketch.idle_path(key, wake_at_millis)`): the runtime then
+*replays* that pass instead of running the sketch's code. The replay is the same event at the same
+instant as the pass it stands for; it brings the world up to the instant of the pass's serial read
+exactly as the sketch's read would (the same nested `sync()`, so the rest of the world, and a host
+waiting on the port, see the same instants), looks at the ring and at millis(), and goes to sleep
+with the pass length, read offset and millis() read of the last real idle pass on the same path.
+If a byte is in the ring or millis() has reached the hint, it runs the sketch's pass from its
+start instead (its first read then finds the world already at its instant). With no real idle
+pass on that path seen since the sketch started, the pass runs for real. `replay_idle = False`
+on a board (or `REPLAY_IDLE_PASSES` before it is built) turns replays off; the tests compare
+complete traces both ways.
+
 Reset and bootloader
 --------------------
 Opening the USB port pulses DTR, which resets the 328P through its 100 nF capacitor. Optiboot then
@@ -79,8 +93,24 @@ COST_NS = {
     "clock": 2 * US,              # millis() / micros(): SREG save, cli, read, restore
 }
 
+_CLOCK_NS = COST_NS["clock"]
+
+
+def overflows_to_millis(value: int) -> int:
+    """The first Timer0 overflow count n at which millis() (n + 3n/125, unwrapped) is `value`
+    or more."""
+    n = (value * 125) // 128          # millis grows by 128/125 per overflow
+    while n + (3 * n) // 125 < value:
+        n += 1
+    while n > 0 and (n - 1) + (3 * (n - 1)) // 125 >= value:
+        n -= 1
+    return n
+
+
 BOOT_WINDOW_NS = 1000 * MS
 CPU_PRIORITY = 10   # after the hardware events of the same instant
+#: default of `Uno.replay_idle` (see "How a sketch runs in virtual time")
+REPLAY_IDLE_PASSES = True
 
 
 class BoardReset(Exception):
@@ -188,6 +218,19 @@ class Sketch:
         hint is true (a sketch's `if (millis() - last > interval)` gives `last + interval + 1`)."""
         self.board.hint_millis(value)
 
+    def idle_path(self, key: object, wake_at_millis: int) -> None:
+        """Performance hint, given at the end of a pass: unless a serial byte is in the RX ring by
+        the next pass's serial read, or millis() has reached `wake_at_millis` (mod 2**32) when
+        that pass reads it, the next pass runs the idle path named `key` (any hashable that
+        names all the state that path depends on). A pass on an idle path reads exactly one
+        event-driven input, `Serial.available()` (or `read`/`peek`), finds the ring empty, reads
+        `millis()` after it, gives `wake_at_millis(wake_at_millis)`, and does nothing else that
+        costs time, has an effect or changes the sketch's state; its costs depend on `key`
+        only. Give the hint in every pass it holds for, idle ones included: the runtime learns
+        the path's timing from a real idle pass and replays it after passes with an effect
+        (see the module docstring). A sketch that never calls this is run pass by pass."""
+        self.board.hint_idle_path(key, wake_at_millis)
+
     def state_changed(self) -> None:
         """Tell the runtime that this pass changed the sketch's own state without any I/O (for
         example `previousMillis += interval` catching up), so the next pass is not assumed to
@@ -255,7 +298,21 @@ class Uno:
         self._read_offset: int | None = None
         self._millis_read_t = 0
         self._millis_hint: int | None = None
+        self._hint_target = -1          # the last hint's unwrapped millis() value, and
+        self._hint_overflows = 0        # overflows_to_millis() of it
         self.booting = False
+        #: replay idle passes a sketch announced with `Sketch.idle_path` (False: run them all)
+        self.replay_idle = REPLAY_IDLE_PASSES
+        #: passes replayed instead of run, and replays that ran the sketch's pass after all (a
+        #: byte in the ring, the millis() hint reached): for tests and benchmarks
+        self.replayed_passes = 0
+        self.replay_fallbacks = 0
+        self._idle_key: object = None
+        self._idle_wake_at = 0
+        #: key -> (read offset, millis() read offset, length before LOOP_OVERHEAD_NS) of the last
+        #: real idle pass on that path since the sketch started
+        self._idle_shapes: dict[object, tuple[int, int, int]] = {}
+        self._replay: tuple[tuple[int, int, int], int] | None = None
 
     # --- reset and boot ---------------------------------------------------------------------
     def power_on(self) -> None:
@@ -294,6 +351,7 @@ class Uno:
         self.t = self.sim.now
         self._sketch_start = self.sim.now
         self.sketch = self.sketch_class(self)
+        self._idle_shapes.clear()
         self._begin_pass()
         self._run(self.sketch.setup, first_loop=True)
 
@@ -304,6 +362,36 @@ class Uno:
         self._begin_pass()
         self._run(self.sketch.loop, overhead=LOOP_OVERHEAD_NS)
 
+    def _replay_pass(self) -> None:
+        """The pass after one with an effect, on an idle path the sketch announced."""
+        self._cpu_event = None
+        self._sleeping = False
+        self.t = max(self.t, self.sim.now)
+        self._begin_pass()
+        self._run(self._replay_idle, overhead=LOOP_OVERHEAD_NS)
+
+    def _replay_idle(self) -> None:
+        """The body of a replayed pass: the idle pass's serial read and millis() read at their
+        offsets, or, when the pass turns out not to be idle, the sketch's own pass."""
+        (read_offset, millis_offset, length), wake_at = self._replay
+        start = self._pass_start
+        self.t = start
+        self.read_input(read_offset)      # what the sketch's Serial.available() does here
+        if not self.serial.rx_waiting():
+            self.t = start + millis_offset - COST_NS["clock"]
+            ahead = (wake_at - self.millis()) & 0xFFFFFFFF
+            if 0 < ahead < 0x80000000:    # not reached: the pass is idle
+                self._millis_hint = wake_at
+                self.t = start + length
+                self.replayed_passes += 1
+                return
+        # a byte to read or the hint reached: the sketch's pass, from its start (the world is
+        # already at its first read, where that read's sync() finds nothing left to do)
+        self.replay_fallbacks += 1
+        self.t = start
+        self._begin_pass()
+        self.sketch.loop()
+
     def _begin_pass(self) -> None:
         self._pass_start = self.t
         self._pass_output = False
@@ -311,6 +399,7 @@ class Uno:
         self._micros_wake: int | None = None
         self._read_offset = None
         self._millis_hint = None
+        self._idle_key = None
 
     def _run(self, body: Callable[[], None], overhead: int = 0, first_loop: bool = False) -> None:
         """Run setup() or one loop() pass, then schedule the next pass (`first_loop`: after
@@ -322,8 +411,24 @@ class Uno:
             return
         finally:
             self._running = False
+        length = self.t - self._pass_start
         self.t += overhead
         idle = not (first_loop or self._pass_output or self.sketch.spin_exact)
+        key = self._idle_key
+        callback = self._loop_pass
+        if key is not None and self.replay_idle:
+            if idle:
+                # a real pass on the announced path: remember its timing
+                if (self._read_offset is not None and self._micros_wake is None
+                        and self._millis_wake is not None
+                        and self._millis_read_t - self._pass_start >= self._read_offset):
+                    self._idle_shapes[key] = (self._read_offset,
+                                              self._millis_read_t - self._pass_start, length)
+            else:
+                shape = self._idle_shapes.get(key)
+                if shape is not None:
+                    self._replay = (shape, self._idle_wake_at)
+                    callback = self._replay_pass
         if idle:
             # identical passes of this length would follow; wake at the first one that sees a
             # change in what this one read
@@ -342,7 +447,7 @@ class Uno:
             when = self.t
         # another CPU's catch-up (a second Uno on the scheduler) may have carried `now` past
         # this one's time line: it then continues from `now`
-        self._cpu_event = self.sim.call_at(max(when, self.sim.now), self._loop_pass, priority=CPU_PRIORITY)
+        self._cpu_event = self.sim.call_at(max(when, self.sim.now), callback, priority=CPU_PRIORITY)
 
     def wake(self) -> None:
         """An input changed (serial byte, pin level): a sleeping CPU resumes at the first pass
@@ -371,9 +476,18 @@ class Uno:
     def sync(self) -> None:
         """Bring the rest of the world up to the CPU's time before touching it."""
         if self.t > self.sim.now:
-            self.sim.run(until=self.t, stop=self._reset_is_pending)
+            self._catch_up(self.t)
         if self._reset_pending:
             raise BoardReset()
+
+    def _catch_up(self, t: int) -> None:
+        """`sim.run(until=t)` for `sync()`; almost always nothing is due by `t` (a serial
+        check a microsecond after the last), and then only the clock moves."""
+        sim = self.sim
+        if not sim.paced and not self._reset_pending and ((due := sim.peek()) is None or due > t):
+            sim.now = t         # nothing is due by `t`: all that `run(until=t)` would do
+        else:
+            sim.run(until=t, stop=self._reset_is_pending)
 
     def _reset_is_pending(self) -> bool:
         return self._reset_pending
@@ -383,6 +497,17 @@ class Uno:
         if self._read_offset is None:
             self._read_offset = self.t - self._pass_start
 
+    def read_input(self, cost_ns: int) -> None:
+        """`charge(cost_ns)`, `sync()`, `note_input()`: what every read of an event-driven
+        input does first (one call: these are the runtime's hottest lines)."""
+        t = self.t = self.t + cost_ns
+        if t > self.sim.now:
+            self._catch_up(t)
+        if self._reset_pending:
+            raise BoardReset()
+        if self._read_offset is None:
+            self._read_offset = t - self._pass_start
+
 
 
     def elapsed_ns(self) -> int:
@@ -391,6 +516,10 @@ class Uno:
     def hint_millis(self, value: int) -> None:
         self._millis_hint = value & 0xFFFFFFFF
 
+    def hint_idle_path(self, key: object, wake_at_millis: int) -> None:
+        self._idle_key = key
+        self._idle_wake_at = wake_at_millis & 0xFFFFFFFF
+
     def _millis_hint_delay(self) -> int:
         """From the pass's last millis() read to the overflow at which millis() reaches the hint."""
         n_now = (self._millis_read_t - self._sketch_start) // TIMER0_OVERFLOW_NS
@@ -398,18 +527,15 @@ class Uno:
         ahead = (self._millis_hint - m_now) & 0xFFFFFFFF
         if ahead == 0 or ahead > 0x7FFFFFFF:
             return 1                    # already reached (or behind): look again at once
-        n = n_now + (ahead * 125) // 128  # millis grows by 128/125 per overflow
-        while n + (3 * n) // 125 < m_now + ahead:
-            n += 1
-        while n > n_now and (n - 1) + (3 * (n - 1)) // 125 >= m_now + ahead:
-            n -= 1
-        return self._sketch_start + n * TIMER0_OVERFLOW_NS - self._millis_read_t
+        target = m_now + ahead
+        if target != self._hint_target:
+            self._hint_target, self._hint_overflows = target, overflows_to_millis(target)
+        return self._sketch_start + self._hint_overflows * TIMER0_OVERFLOW_NS - self._millis_read_t
 
     def millis(self) -> int:
-        self.charge(COST_NS["clock"])
-        self._millis_read_t = self.t
-        n = self.elapsed_ns() // TIMER0_OVERFLOW_NS
-        self._millis_wake = self._sketch_start + (n + 1) * TIMER0_OVERFLOW_NS - self.t
+        t = self._millis_read_t = self.t = self.t + _CLOCK_NS
+        n = (t - self._sketch_start) // TIMER0_OVERFLOW_NS
+        self._millis_wake = self._sketch_start + (n + 1) * TIMER0_OVERFLOW_NS - t
         return (n + (3 * n) // 125) & 0xFFFFFFFF
 
     def micros(self) -> int:
@@ -442,15 +568,11 @@ class Uno:
         self.at_cpu_time(self.pins.write, pin, value)
 
     def digital_read(self, pin: int) -> int:
-        self.charge(COST_NS["digitalRead"])
-        self.sync()
-        self.note_input()
+        self.read_input(COST_NS["digitalRead"])
         return self.pins.read(pin)
 
     def analog_read(self, pin: int) -> int:
-        self.charge(COST_NS["analogRead"])
-        self.sync()
-        self.note_input()
+        self.read_input(COST_NS["analogRead"])
         return self.pins.analog_read(pin)
 
     def analog_write(self, pin: int, value: int) -> None:

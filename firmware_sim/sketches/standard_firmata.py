@@ -530,6 +530,10 @@ class Servo:
         self.pulse_us = value
 
 
+#: `Sketch.idle_path` key of the loop pass that reads nothing but the serial ring and millis()
+_SERIAL_ONLY = "serial-only"
+
+
 class _SketchHung(Exception):
     """The C code entered a loop it never leaves; unwinds to loop(), which then does nothing."""
 
@@ -983,6 +987,11 @@ class StandardFirmata(Sketch):
                 for i in range(self.queryIndex + 1):
                     q = self.query[i]
                     self.readAndReportData(q.addr, q.reg, q.bytes, q.stopTX)
+        if not any(self.reportPINs):
+            # with no digital port reporting, the next pass only checks Serial.available() and
+            # millis() unless a byte has come or the sampling time is due (`currentMillis`,
+            # which that pass would set, is read nowhere but right after it is set)
+            self.idle_path(_SERIAL_ONLY, self.previousMillis + self.samplingInterval + 1)
 
 
 SKETCH = StandardFirmata

@@ -287,3 +287,18 @@ def test_a_reset_while_asleep_never_runs_loop_inside_setup():
     loops = [t for name, t in after if name == "loop"]
     assert loops and loops[0] >= after[1][1]                 # loop() only after setup() ended
     assert len(loops) == len(set(loops))                     # one chain of passes, not two
+
+
+def test_overflows_to_millis_is_the_first_overflow_reaching_a_value():
+    from firmware_sim.arduino.uno import overflows_to_millis
+
+    def millis_after(n):
+        return n + (3 * n) // 125
+    n = 0
+    for value in range(0, 20_000):
+        while millis_after(n) < value:
+            n += 1
+        assert overflows_to_millis(value) == n
+    for value in (2**32 - 1, 2**32, 2**32 + 7, 3 * 2**32 + 12345):
+        n = overflows_to_millis(value)
+        assert millis_after(n) >= value > millis_after(n - 1)

@@ -1,0 +1,234 @@
+"""Replayed idle passes (`Sketch.idle_path`, uno.py) and the runtime's shortcut past nested runs
+with nothing due (`Uno._catch_up`) change nothing anyone can observe.
+
+Each scenario runs twice, as the runtime runs it and as a reference (`replay_idle` off and every
+catch-up through `Simulator.run`), and the complete traces are compared for equality: every I2C transaction with its virtual timestamp (and the rig's other trace records),
+every byte on the 328P's TX pin at its stop bit, every USB delivery to the host at its virtual
+instant, every host byte on the RX line at its stop bit, every pin change, and every loop pass of
+the runtime (start, end, asleep, when the next pass is due). The host-driven scenarios also compare
+what the host computed. A scenario only counts if the enabled run did replay passes.
+"""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from bus.clock import MS, US, Simulator
+from bus.i2c import I2CBus
+from bus.urlhandler import protocol_softloop
+from firmware_sim.arduino import Uno
+from firmware_sim.rig import build_rig
+from firmware_sim.sketches.standard_firmata import StandardFirmata
+from tests.firmware_sim.test_standard_firmata import BLINK_NS, RegisterFile, i2c_request
+
+
+class Recorder:
+    """Everything observable about one Uno and its world, in one list, in the order it happened."""
+
+    def __init__(self) -> None:
+        self.log: list[tuple] = []
+        self.passes: list[tuple] = []
+        self.uno: Uno | None = None
+
+    def trace(self, record: dict) -> None:
+        self.log.append(("trace", tuple(sorted((k, repr(v)) for k, v in record.items()))))
+
+    def attach(self, sim: Simulator, uno: Uno, replay: bool) -> None:
+        """`replay` False: the reference runtime (no replays, every catch-up a nested run)."""
+        self.uno = uno
+        uno.replay_idle = replay
+        if not replay:
+            uno._catch_up = lambda t: sim.run(until=t, stop=uno._reset_is_pending)
+        log = self.log
+        uno.tx_line.tap = lambda t, b: log.append(("tx", t, b))
+        uno.rx_line.tap = lambda t, b: log.append(("rx", t, b))
+        uno.usb.attach(lambda data: log.append(("usb", sim.now, bytes(data))))
+        uno.pins.on_change(lambda pin, s: log.append(("pin", sim.now, pin, s.mode, s.level, s.duty)))
+        run = uno._run
+
+        def logged_run(body, overhead=0, first_loop=False):
+            run(body, overhead, first_loop)
+            ev = uno._cpu_event
+            self.passes.append((uno._pass_start, uno.t, uno._sleeping,
+                                None if ev is None or ev.cancelled else ev.time))
+        uno._run = logged_run
+
+    def builder(self, replay: bool):
+        def build(spec, overrides, seed, sim):
+            rig = build_rig(spec, overrides, seed, sim, trace=self.trace)
+            self.attach(sim, rig.uno, replay)
+            return rig
+        return build
+
+
+def assert_same(on: Recorder, off: Recorder) -> None:
+    assert off.uno.replayed_passes == 0
+    assert on.uno.replayed_passes > 0
+    assert len(on.log) == len(off.log)
+    for i, (a, b) in enumerate(zip(on.log, off.log)):
+        assert a == b, f"trace record {i} differs: {a} != {b}"
+    assert on.log == off.log
+    assert on.passes == off.passes
+
+
+def through_port(monkeypatch, replay: bool, scenario) -> tuple[Recorder, object]:
+    from host.firmata import Firmata
+    rec = Recorder()
+    monkeypatch.setattr(protocol_softloop, "load_rig_builder", lambda: rec.builder(replay))
+    scenario_result = scenario(Firmata)
+    return rec, scenario_result
+
+
+# ================================================================================================
+# (1) Fig. D.6 on regulator-bench, shortened, through softloop:// and the host's profile_test
+# ================================================================================================
+def _d6(Firmata):
+    from host import protocols
+    with Firmata.open("softloop://regulator-bench", timeout_s=10) as board:
+        result = protocols.profile_test(board, 38, levels=(0.0, 100.0, 172.0), hold_s=0.6,
+                                        ramp_s=1.5)
+        return repr(result), board.port.virtual_time_s
+
+
+def test_fig_d6_protocol_is_identical_with_and_without_replay(monkeypatch):
+    on, r_on = through_port(monkeypatch, True, _d6)
+    off, r_off = through_port(monkeypatch, False, _d6)
+    assert r_on == r_off
+    assert_same(on, off)
+
+
+# ================================================================================================
+# (2) the beam's 10 Hz PID on sma-prismatic, shortened (tests/benchmarks/run.py beam_pid_rtf)
+# ================================================================================================
+def _beam(Firmata):
+    from host.beam_calibration import calibrate
+    from host.beam_control import PAPER_GAINS, run_closed_loop
+    from host.beam_references import Phase, Program, step
+    with Firmata.open("softloop://sma-prismatic", timeout_s=10) as board:
+        cal = calibrate(board)
+        program = Program(tuple(Phase(f"step {a:+g}", 1.5, step(a, 1.5)) for a in (30.0, -30.0)))
+        trace = run_closed_loop(board, cal, program, PAPER_GAINS["prismatic"])
+        return repr(cal), repr(trace), board.port.virtual_time_s
+
+
+def test_beam_pid_is_identical_with_and_without_replay(monkeypatch):
+    on, r_on = through_port(monkeypatch, True, _beam)
+    off, r_off = through_port(monkeypatch, False, _beam)
+    assert r_on == r_off
+    assert_same(on, off)
+
+
+# ================================================================================================
+# (3) random Firmata host traffic and pin changes at random virtual instants
+# ================================================================================================
+_pin = st.integers(0, 21)
+_message = st.one_of(
+    st.builds(lambda p, m: bytes([0xF4, p, m]), _pin,
+              st.sampled_from([0, 1, 2, 3, 4, 6, 0x0A, 0x0B, 0x7F, 0x55])),
+    st.builds(lambda ch, v: bytes([0xC0 | ch, v]), st.integers(0, 7), st.integers(0, 1)),
+    st.builds(lambda port, v: bytes([0xD0 | port, v]), st.integers(0, 3), st.integers(0, 1)),
+    st.builds(lambda port, v: bytes([0x90 | port, v & 0x7F, v >> 7]), st.integers(0, 3),
+              st.integers(0, 0x3FFF)),
+    st.builds(lambda p, v: bytes([0xE0 | p, v & 0x7F, v >> 7]), st.integers(0, 15),
+              st.integers(0, 0x3FFF)),
+    st.builds(lambda p, v: bytes([0xF5, p, v]), _pin, st.integers(0, 1)),
+    st.builds(lambda ms: bytes([0xF0, 0x7A, ms & 0x7F, ms >> 7, 0xF7]),
+              st.one_of(st.integers(0, 40), st.integers(0, 0x3FFF))),
+    st.builds(lambda us: bytes([0xF0, 0x78, us & 0x7F, us >> 7, 0xF7]), st.integers(0, 500)),
+    st.builds(lambda a, m, d: i2c_request(a, m, *d), st.sampled_from([0x42, 0x42, 0x50]),
+              st.sampled_from([0x00, 0x08, 0x10, 0x18, 0x48, 0x50, 0x20]),
+              st.lists(st.integers(0, 260), max_size=3)),
+    st.sampled_from([b"\xF9", b"\xFF", b"\xF0\x79\xF7", b"\xF0\x6B\xF7", b"\xF0\x69\xF7",
+                     b"\xF0\x6D\x0D\xF7", b"\xF0\x76\x42", b"\xF0\xF7", b"\xF7"]),
+    st.binary(min_size=1, max_size=12),
+)
+_delay = st.one_of(st.integers(0, 12 * US), st.integers(0, 400 * US), st.integers(0, 40 * MS))
+_step = st.one_of(
+    st.tuples(_delay, st.just("write"), st.lists(_message, min_size=1, max_size=3).map(b"".join)),
+    st.tuples(_delay, st.just("pin"), st.tuples(st.integers(2, 19),
+                                                st.sampled_from([0.0, 5.0, 2.4, None]))),
+)
+
+
+def _run_random(steps, replay: bool) -> Recorder:
+    sim = Simulator()
+    rec = Recorder()
+    bus = I2CBus(lambda: sim.now, trace=rec.trace)
+    regs = RegisterFile()
+    regs.regs[:] = bytes(range(256))
+    bus.attach(regs)
+    uno = Uno(sim, bus, StandardFirmata)
+    rec.attach(sim, uno, replay)
+    uno.power_on()
+    # a continuous read at a short interval from the start, so the sampling passes (and the
+    # passes after them) are many whatever the host does next
+    sim.run(until=BLINK_NS + 20 * MS)
+    uno.usb.host_write(bytes([0xF0, 0x7A, 3, 0, 0xF7]) + i2c_request(0x42, 0x10, 0x10, 2))
+    for delay, kind, arg in steps:
+        sim.run(until=sim.now + delay)
+        if kind == "write":
+            uno.usb.host_write(arg)
+        else:
+            uno.pins.set_input_voltage_v(*arg)
+    sim.run(until=sim.now + 60 * MS)
+    return rec
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(steps=st.lists(_step, max_size=25))
+def test_random_firmata_traffic_is_identical_with_and_without_replay(steps):
+    on, off = _run_random(steps, True), _run_random(steps, False)
+    assert_same(on, off)
+
+
+def _sampling_bench(replay: bool, byte_at: int | None = None) -> Recorder:
+    """Continuous reads of the register file every 10 ms; with `byte_at`, REPORT_VERSION from the
+    host whose stop bit ends at that instant."""
+    sim = Simulator()
+    rec = Recorder()
+    bus = I2CBus(lambda: sim.now, trace=rec.trace)
+    bus.attach(RegisterFile())
+    uno = Uno(sim, bus, StandardFirmata)
+    rec.attach(sim, uno, replay)
+    uno.power_on()
+    sim.run(until=BLINK_NS + 20 * MS)
+    uno.usb.host_write(bytes([0xF0, 0x7A, 10, 0, 0xF7]) + i2c_request(0x42, 0x10, 0x10, 2))
+    if byte_at is not None:
+        sim.run(until=byte_at - uno.rx_line.byte_ns)
+        uno.usb.host_write(b"\xF9")
+    sim.run(until=BLINK_NS + 100 * MS)
+    return rec
+
+
+def test_a_byte_arriving_inside_a_replayed_pass_is_read_by_it():
+    """A byte whose stop bit ends between the end of a pass with an effect and the serial read of
+    the pass after it is read by that pass, replayed or not (so the replay falls back to the
+    sketch), and one arriving just after the read wakes the sleeping CPU as usual."""
+    plain = _sampling_bench(False)
+    start = BLINK_NS + 50 * MS
+    # a sampling pass (it has an effect) and the idle pass after it, which starts where it ends
+    i = next(i for i, (s, e, asleep, _) in enumerate(plain.passes)
+             if s > start and not asleep and plain.passes[i + 1][2])
+    end = plain.passes[i][1]
+    assert plain.passes[i + 1][0] == end
+    base = _sampling_bench(True).uno.replay_fallbacks
+    for offset in range(-1 * US, 3 * US, 125):
+        on, off = _sampling_bench(True, end + offset), _sampling_bench(False, end + offset)
+        assert_same(on, off)
+        # the replayed pass reads at 1 µs (Serial.available() after checkDigitalInputs); a byte
+        # that came after the sampling pass looked at the ring is in it by then
+        assert on.uno.replay_fallbacks == base + (offset <= 1 * US)
+
+
+@pytest.mark.parametrize("replay", [True, False])
+def test_replay_switch_and_counter(replay):
+    sim = Simulator()
+    uno = Uno(sim, I2CBus(lambda: sim.now), StandardFirmata)
+    uno.replay_idle = replay
+    uno.power_on()
+    sim.run(until=BLINK_NS + 20 * MS)
+    for _ in range(5):
+        uno.usb.host_write(b"\xF9")
+        sim.run(until=sim.now + 10 * MS)
+    assert (uno.replayed_passes > 0) == replay
