@@ -90,7 +90,8 @@ DEVICES = {
              "left_pin": (int, 5), "right_pin": (int, 6), "left_ain": (int, 0), "right_ain": (int, 1),
              "overheat_c": (float, 150.0)},
     # seed ch. 7-8: the skins' segments and their capacitive sensor boards
-    "skin_robot": {"name": (str, None), "preset": (str, None), "material": (str, "dragonskin10")},
+    # `material`: the segment of skin-1seg (default dragonskin10); the other presets fix theirs
+    "skin_robot": {"name": (str, None), "preset": (str, None), "material": (str, "")},
     "capsensor": {"name": (str, None), "address": (int, None), "robot": (str, None), "sensor": (int, None)},
 }
 
@@ -327,7 +328,10 @@ def _check(cfg: dict, loc: _Locator) -> None:
         if r["preset"] not in SKIN_PRESETS:
             raise loc.error(f"unknown skin robot preset {r['preset']!r} (known: {', '.join(SKIN_PRESETS)})",
                             "skin_robot", i, "preset")
-        if r["material"] not in MATERIALS:
+        if r["material"] and r["preset"] != "skin-1seg":
+            raise loc.error(f"preset {r['preset']!r} fixes its segments' materials: drop material",
+                            "skin_robot", i, "material")
+        if r["material"] and r["material"] not in MATERIALS:
             raise loc.error(f"unknown segment material {r['material']!r} (known: {', '.join(MATERIALS)})",
                             "skin_robot", i, "material")
     for i, a in enumerate(cfg["actuator"]):
@@ -337,6 +341,9 @@ def _check(cfg: dict, loc: _Locator) -> None:
         if a["robot"] and a["robot_actuator"] < 0:
             raise loc.error(f"actuator {a['name']!r} of robot {a['robot']!r} needs robot_actuator (0, 1, ...)",
                             "actuator", i, "robot")
+        if not a["robot"] and a["robot_actuator"] >= 0:
+            raise loc.error(f"actuator {a['name']!r} has robot_actuator but no robot", "actuator", i,
+                            "robot_actuator")
     for i, c in enumerate(cfg["capsensor"]):
         if not 0 <= c["address"] <= 0x7F:
             raise loc.error(f"I2C address {c['address']} is not 7-bit (0..127)", "capsensor", i, "address")
@@ -443,7 +450,8 @@ class Rig:
                              "right": {"pin": b["right_pin"], "driver": "sma-current-driver"}},
                    "gauges": {"left": {"ain": b["left_ain"]}, "right": {"ain": b["right_ain"]}},
                    "overheat_c": b["overheat_c"]} for b in cfg["beam"]),
-                *({"name": r["name"], "kind": "skin-robot", "preset": r["preset"], "material": r["material"],
+                *({"name": r["name"], "kind": "skin-robot", "preset": r["preset"],
+                   "segments": [seg.material.name for seg in self.skin_robots[r["name"]].params.segments],
                    "actuators": list(self.skin_robots[r["name"]].actuator_names),
                    "sensors": list(self.skin_robots[r["name"]].sensor_names)} for r in cfg["skin_robot"]),
                 *({"name": c["name"], "kind": "capacitive-board", "address": c["address"],
@@ -498,8 +506,17 @@ def _build_skins(rig: Rig, cfg: dict, path: Path) -> None:
         return f"{path}:{cfg[kind][i]['_line']}"
 
     for r in cfg["skin_robot"]:
-        robot = build_robot(r["preset"], material=r["material"], rng=device_rng(seed, r["name"]))
-        wired = {a["robot_actuator"]: (i, a) for i, a in enumerate(cfg["actuator"]) if a["robot"] == r["name"]}
+        materials = {"material": r["material"]} if r["material"] else {}
+        robot = build_robot(r["preset"], rng=device_rng(seed, r["name"]), **materials)
+        wired: dict[int, tuple[int, dict]] = {}
+        for i, a in enumerate(cfg["actuator"]):
+            if a["robot"] != r["name"]:
+                continue
+            k = a["robot_actuator"]
+            if k in wired:
+                raise RigError(f"{loc('actuator', i)}: actuator {k} of robot {r['name']!r} is taken by both "
+                               f"{wired[k][1]['name']!r} and {a['name']!r}")
+            wired[k] = (i, a)
         for index, (i, a) in wired.items():
             if index >= robot.n_actuators:
                 raise RigError(f"{loc('actuator', i)}: robot {r['name']!r} has actuators 0..{robot.n_actuators - 1}, "

@@ -5,9 +5,9 @@ capacitive sensor boards, in virtual time.
   gauge pressures go to the robot, the robot moves towards its equilibrium for the elapsed time, and
   its actuator lengths are imposed on the chambers (so a bending segment changes the gas volume the
   regulators fill). A length change smaller than `LENGTH_EPS_M` is not passed on: 20 um of a 120 mm
-  McKibben changes its gas volume by under 0.03 % and its pressure by under 60 Pa, a twentieth of
-  the regulator's 1-count quantum (~1 kPa), while every change passed on wakes that chamber's
-  pneumatic network.
+  McKibben changes its gas volume by under 0.03 % and its pressure by under 80 Pa at 25 psi, a
+  twelfth of the regulator's 1-count quantum (~1 kPa), while every change passed on wakes that
+  chamber's pneumatic network.
 - Capacitances out: a board's measurement takes its sensor's capacitance from the robot's state
   at the last tick (a zero-order hold of the robot at the tick rate).
 - Ticks every `TICK_NS`. 10 ms is a seventh of the robot's 70 ms approach time to equilibrium

@@ -62,7 +62,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
 
-from host.errors import FirmataError, FirmataTimeout, HostError, NoDevice
+from host.errors import FirmataError, FirmataTimeout, NoDevice
 from host.firmata import I2C_REPLY, Firmata, I2CReply, malformed_of
 from host.regulator import Reg, check_address, describe_address
 from host.streams import ReportStream
@@ -87,10 +87,6 @@ WRITES_PER_SLOT = 2
 #: smallest slot the stream accepts: a metronome report and a board reply (23 bytes at 57600 baud,
 #: 4 ms) plus the request's way there must fit in one slot
 MIN_SLOT_MS = 6
-
-
-class SensorRejected(HostError):
-    """A capacitive reading could not be used (raised only by :meth:`CapSensor.read_checked`)."""
 
 
 def decode_count(hi: int, lo: int) -> int:
@@ -224,13 +220,6 @@ class CapSensor:
     def read(self) -> CapReading:
         """Read once and filter; a NACK raises NoDevice, a rejected count comes back with `ok` False."""
         return self.accept(self.read_raw())
-
-    def read_checked(self) -> float:
-        """The filtered count of one read; raises :class:`SensorRejected` for a rejected count."""
-        r = self.read()
-        if not r.ok:
-            raise SensorRejected(f"{self.label}: reading {r.raw} rejected ({r.status})")
-        return float(r.filtered)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -429,5 +418,5 @@ def sensors_by_address(sensors: Sequence[CapSensor]) -> Mapping[int, CapSensor]:
 
 
 __all__ = ["ALPHA", "CONFIRM_JUMPS", "CapReading", "CapSensor", "CapStream", "ExpFilter", "Frame",
-           "MAX_JUMP_IC", "SATURATED", "SensorRejected", "decode_count", "interleave", "measurement_s",
+           "MAX_JUMP_IC", "SATURATED", "decode_count", "interleave", "measurement_s",
            "plan_slots"]

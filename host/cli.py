@@ -1150,7 +1150,6 @@ def cmd_skin_estimate(args, out: TextIO) -> int:
 
 
 def cmd_skin_track(args, out: TextIO) -> int:
-    from dataclasses import replace
     from host.skin_calibration import load_calibration
     from host.skin_control import track
     from host.skin_learning import kn_mm2_to_n_m2, learn

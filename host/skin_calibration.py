@@ -52,7 +52,7 @@ import numpy as np
 
 from host.jsonfile import read_json
 from host.capsensor import SATURATED, CapSensor, CapStream, interleave
-from host.errors import ExperimentError, HostError
+from host.errors import ExperimentError
 from host.firmata import Firmata
 from host.regulator import PressureStream, Regulator
 from host.skin import LAB_LAYOUTS, Skin, SkinLayout, instruments_of, second_moment_m4
@@ -109,7 +109,11 @@ class SensorFit:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "SensorFit":
         lo, hi = d["range_m"]
-        return cls(int(d["address"]), str(d["name"]), float(d["a0_ic_per_mm"]), float(d["a1_ic"]),
+        a0, a1 = float(d["a0_ic_per_mm"]), float(d["a1_ic"])
+        if not (math.isfinite(a0) and a0 > 0.0 and math.isfinite(a1)):
+            raise ValueError(f"sensor fit at I2C address {d['address']}: a0 must be a finite count per mm > 0 "
+                             f"and a1 finite (got {a0}, {a1})")
+        return cls(int(d["address"]), str(d["name"]), a0, a1,
                    float(lo), float(hi), float(d.get("rmse_ic") if d.get("rmse_ic") is not None else math.nan),
                    int(d.get("n", 0)), tuple(tuple(map(float, p)) for p in d.get("points", [])))
 
@@ -164,7 +168,10 @@ class ActuatorFit:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "ActuatorFit":
         b = d["b"]
-        return cls(int(d["address"]), str(d["name"]), tuple(float(b[k]) for k in ("b0", "b1", "b2", "b3", "b4")),
+        coefficients = tuple(float(b[k]) for k in ("b0", "b1", "b2", "b3", "b4"))
+        if not all(math.isfinite(v) for v in coefficients):
+            raise ValueError(f"actuator fit at I2C address {d['address']}: eq. 7.3 coefficients must be finite")
+        return cls(int(d["address"]), str(d["name"]), coefficients,
                    float(d.get("rmse_n") if d.get("rmse_n") is not None else math.nan), int(d.get("n", 0)))
 
 

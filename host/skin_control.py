@@ -59,6 +59,7 @@ from host.skin_estimation import EstimationError, Estimator, State
 from host.skin_learning import Commander, actuator_length_eq_7_6, frame_lengths
 from host.skin_references import Reference
 
+#: eq. 7.8's gains (7.4.2: tuned in simulation, Fig. 7.6, kept for every material)
 KP = 0.75
 KD = 0.005
 CONTROL_HZ = 10.0

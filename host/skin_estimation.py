@@ -235,11 +235,6 @@ class Estimator:
                      degraded, excluded)
 
 
-def estimation_error(est: tuple[float, float], truth: tuple[float, float]) -> float:
-    """|κ_est − κ_true| as a vector distance in the (κx, κy) plane, 1/m."""
-    return math.hypot(est[0] - truth[0], est[1] - truth[1])
-
-
 __all__ = ["AXES", "EstimationError", "Estimator", "State", "THESIS_OFFSET_PER_M", "apply_offset",
-           "estimation_error", "kappa_compressed", "kappa_phi", "kappa_stretched", "kappa_two_sensors",
+           "kappa_compressed", "kappa_phi", "kappa_stretched", "kappa_two_sensors",
            "tip_position"]

@@ -22,7 +22,7 @@ Pressure: the regulator's measured pressure where the stream has it, else the se
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -36,7 +36,7 @@ from host.skin_estimation import EstimationError, Estimator, State
 
 #: 7.4.2
 LEARNING_PRESSURES_PSI = (15.0, 18.5, 22.0)
-#: the thesis's figures, kN·mm² (7.4.2; 7.4.3 on the two-segment robot)
+#: the thesis's learned figures on one segment, kN·mm² (7.4.2)
 THESIS_KB_KN_MM2 = {"dragonskin10": 65.0, "smoothsil935": 105.0}
 GENERALIZED_KB_KN_MM2 = 60.0
 
@@ -91,7 +91,7 @@ class LearningPoint:
 
     def as_dict(self) -> dict:
         d = asdict(self)
-        d["kb_kn_mm2"] = self.kb_n_m2 * 1e3
+        d["kb_kn_mm2"] = n_m2_to_kn_mm2(self.kb_n_m2)
         return d
 
 
@@ -107,11 +107,11 @@ class LearningResult:
 
     @property
     def kb_kn_mm2(self) -> float:
-        return self.kb_n_m2 * 1e3
+        return n_m2_to_kn_mm2(self.kb_n_m2)
 
     def as_dict(self) -> dict:
         return {"skin": self.skin, "radius_m": self.radius_m, "kb_n_m2": self.kb_n_m2,
-                "kb_kn_mm2": self.kb_kn_mm2, "kb_sd_kn_mm2": self.kb_sd_n_m2 * 1e3,
+                "kb_kn_mm2": self.kb_kn_mm2, "kb_sd_kn_mm2": n_m2_to_kn_mm2(self.kb_sd_n_m2),
                 "second_moment_m4": self.i_m4, "modulus_pa": self.modulus_pa,
                 "points": [p.as_dict() for p in self.points]}
 

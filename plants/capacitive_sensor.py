@@ -37,7 +37,6 @@ with the largest stretch seen, capacitance independent of pressure (seed sect. 9
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np

@@ -36,7 +36,7 @@ superposition of bending, stretch and twist. Units SI.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

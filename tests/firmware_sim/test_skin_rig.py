@@ -71,6 +71,12 @@ def test_material_is_a_bare_rig_parameter():
     assert rig.config["skin_robot"][0]["material"] == "smoothsil935"
     with pytest.raises(RigError, match="unknown segment material 'rubber'"):
         build_rig("skin-1seg", {"material": "rubber"})
+    with pytest.raises(RigError, match="preset 'skin-2seg' fixes its segments' materials"):
+        build_rig("skin-2seg", {"material": "smoothsil935"})
+    segments = build_rig("skin-2seg").describe()["devices"]
+    assert [d["segments"] for d in segments if d["kind"] == "skin-robot"] == [
+        [build_rig("skin-1seg", {"material": "smoothsil935"}).skin_robots["robot"].params.segments[0].material.name,
+         build_rig("skin-1seg").skin_robots["robot"].params.segments[0].material.name]]
 
 
 def test_inflating_actuator_1_shortens_the_sensor_under_it_and_the_board_reads_it():
@@ -170,9 +176,10 @@ sensor = 0
     (('preset = "skin-1seg"', 'preset = "skin-9seg"'), r"rig.toml:5: unknown skin robot preset 'skin-9seg'"),
     (("sensor = 0", "sensor = 6"), r"rig.toml:\d+: robot 'robot' has sensors 0..5, not 6"),
     (('robot = "robot"\nsensor', 'robot = "robo"\nsensor'), r"rig.toml:\d+: capsensor 'c0' reads unknown skin robot"),
-    (("robot_actuator = 3", "robot_actuator = 2"), r"robot 'robot' has actuators without a chamber: skin1.A4"),
+    (('robot = "robot"\nrobot_actuator = 3\n', ''), r"robot 'robot' has actuators without a chamber: skin1.A4"),
     (("robot_actuator = 3", "robot_actuator = 7"), r"rig.toml:\d+: robot 'robot' has actuators 0..3, not 7"),
     (("address = 20", "address = 13"), r"rig.toml:\d+: .*13"),
+    (("robot_actuator = 3", "robot_actuator = 0"), r"rig.toml:\d+: actuator 0 of robot 'robot' is taken by both 'a0' and 'a3'"),
 ])
 def test_broken_skin_rig_files_name_file_and_line(tmp_path, change, msg):
     path = tmp_path / "rig.toml"

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 from host.beam_calibration import calibrate
-from host.beam_control import (PAPER_GAINS, open_loop_report, run_closed_loop, run_open_loop,
-                               step_report, tracking_report)
-from host.beam_references import Phase, Program, ramp, step
+from host.beam_control import PAPER_GAINS, open_loop_report, run_closed_loop, run_open_loop, step_report
+from host.beam_references import ramp, step
 from host.firmata import Firmata
 
 BEAMS = ["prismatic", "nonprismatic", "nonhomogeneous"]

@@ -3,7 +3,6 @@ saturated, zero and implausible counts, and the metronome-paced stream's schedul
 stand-in for the Firmata client that records what is asked of it; the emulated boards are the
 end-to-end tests' business)."""
 
-import math
 
 import pytest
 

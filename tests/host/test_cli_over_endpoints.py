@@ -2,7 +2,6 @@
 the Uno on a pty and on RFC 2217, a terminal program and the `softloop` CLI talk to it."""
 
 import json
-import os
 import shutil
 import signal
 import subprocess

@@ -97,6 +97,22 @@ def test_bad_files(tmp_path):
         load_calibration(tmp_path / "missing.json")
 
 
+@pytest.mark.parametrize("spoil, msg", [
+    (lambda d: d["skins"][0]["sensors"][0].update(a0_ic_per_mm=0.0), "a0 must be a finite count per mm > 0"),
+    (lambda d: d["skins"][0]["sensors"][0].update(a1_ic=float("nan")), "a1 finite"),
+    (lambda d: d["skins"][0]["actuators"][0]["b"].update(b3=float("inf")), "coefficients must be finite"),
+])
+def test_a_hand_edited_fit_that_cannot_be_inverted_is_refused_on_loading(tmp_path, spoil, msg):
+    path = tmp_path / "skin.json"
+    a_calibration().save(path)
+    doc = json.loads(path.read_text())
+    spoil(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=msg) as e:
+        load_calibration(path)
+    assert "\n" not in str(e.value)
+
+
 class Loose:
     name = "vertical sensor 3 of skin 1"
     address = 22

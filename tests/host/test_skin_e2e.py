@@ -4,34 +4,21 @@ learn -> estimate -> track through the host's drivers in fast virtual time, the 
 
 The calibration here is shortened (2 sensor sweeps in 5 mm steps, actuator holds every 5 mm) to keep
 the suite quick; the CLI test runs the same commands a lab would type.
-
-These tests skip only while the emulated rig does not exist yet (the check tries to open it)."""
+"""
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 
 import pytest
 
-from host.errors import PortError
 from host.firmata import Firmata
 
 URL = "softloop://skin-1seg"
 
 
-@functools.lru_cache(maxsize=None)
-def _rig_missing(url: str = URL) -> str | None:
-    try:
-        Firmata.open(url, timeout_s=10).close()
-    except PortError as exc:
-        return str(exc)
-    return None
-
-
-pytestmark = [pytest.mark.skipif(_rig_missing() is not None, reason=f"{URL} does not open yet: {_rig_missing()}"),
-              pytest.mark.slow]
+pytestmark = pytest.mark.slow
 
 QUICK = dict(sensor_repeats=2, sensor_lengths_mm=[95.0 + 5.0 * k for k in range(6)],
              actuator_lengths_mm=[110.0 - 5.0 * k for k in range(9)])
@@ -178,13 +165,8 @@ def test_spiral_saturates_under_feedforward(dragon):
 
 
 def _board_target(rig, address):
-    for t in getattr(rig, "capsensors", {}).values():
-        if getattr(t, "address", None) == address:
-            return t
-    for dev in rig.bus.targets.values() if isinstance(getattr(rig.bus, "targets", None), dict) else []:
-        if getattr(dev, "address", None) == address:
-            return dev
-    pytest.skip("cannot find the board's I2C target in the rig")
+    [board] = [b for b in rig.capsensors.values() if b.address == address]
+    return board
 
 
 def test_a_board_lost_mid_run_is_named_and_estimation_goes_on(dragon):

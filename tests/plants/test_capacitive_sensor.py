@@ -1,7 +1,6 @@
 """Capacitive strain sensor: Ogden force (eq. 8.7), plastic set (eqs. 8.8-8.9), capacitance of a
 stretched incompressible plate, seeded fabrication spread."""
 
-import math
 
 import numpy as np
 import pytest
