@@ -11,14 +11,16 @@ capacitive sensor boards, in virtual time.
 - Capacitances out: a board's measurement takes its sensor's capacitance from the robot's state
   at the last tick (a zero-order hold of the robot at the tick rate).
 - Ticks every `TICK_NS`. 10 ms is a seventh of the robot's 70 ms approach time to equilibrium
-  (`plants/skin_robot.py`, which steps that lag exactly whatever the step), the host's own
-  sampling period, and five of the regulators' 2 ms pneumatic ticks, whose pressures it samples.
+  (`plants/skin_robot.py`, which steps that lag exactly whatever the step), the host's 10 ms
+  board slot (`host/capsensor.py`), and five of the regulators' 2 ms pneumatic ticks, whose pressures it samples.
 
 Instruments (`TensileFixtureControl`, `ActuatorFixtureControl`): the Instron of seed 7.3.1/7.3.2
 addressed by the I2C address of the board the host knows the part by. While the fixture holds a
 sensor, its board measures the loose sensor at the fixture's length instead of the skin's; while it
 holds an actuator, the regulator's chamber keeps the fixture's length and the fixture's load cell
-reads the actuator's force at the chamber's pressure.
+reads the actuator's force at the chamber's pressure. `CameraControl` and `RulerControl` give the
+plant's camera and ruler (`plants/skin_instruments.py`) the form the host reads: per segment
+curvatures and the tip, and Delta_skin of a skin numbered from 1.
 """
 
 from __future__ import annotations
