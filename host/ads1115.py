@@ -583,7 +583,3 @@ class ADS1115Stream(ReportStream):
         last = samples[-1]
         return Frame(last.t_s, last.tick, tuple(s.volts for s in samples), tuple(s.code for s in samples))
 
-    def frames_for(self, seconds: float) -> list[Frame]:
-        """Frames until the cadence has advanced by `seconds` (⌈seconds / frame_s⌉ frames)."""
-        n = max(1, math.ceil(seconds / self.frame_s - 1e-9))
-        return [self.next_frame() for _ in range(n)]

@@ -202,14 +202,7 @@ def _frames(firmata: Firmata, sensor: BeamSensor, drivers: SMADrivers, duration_
     try:
         sensor.ensure_present()
         with sensor.stream() as stream:
-            t0 = None
-            while True:
-                frame = stream.next_frame()
-                if t0 is None:
-                    t0 = frame.t_s
-                t = frame.t_s - t0
-                if t > duration_s + 1e-9:
-                    break
+            for t, frame in stream.timed_frames(duration_s):
                 step(t, frame.volts[0], frame.volts[1])
     except (NoDevice, StaleConversion, FirmataError) as exc:
         raise _faulted(exc, drivers) from exc

@@ -60,7 +60,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Sequence
 
 from host.errors import FirmataError, FirmataTimeout, NoDevice
 from host.firmata import I2C_REPLY, Firmata, I2CReply, malformed_of
@@ -408,13 +408,6 @@ class CapStream(ReportStream):
     def next_frame(self) -> Frame:
         return self.next()
 
-    def frames_for(self, seconds: float) -> list[Frame]:
-        n = max(1, math.ceil(seconds / self.frame_s - 1e-9))
-        return [self.next() for _ in range(n)]
-
-
-def sensors_by_address(sensors: Sequence[CapSensor]) -> Mapping[int, CapSensor]:
-    return {s.address: s for s in sensors}
 
 
 __all__ = ["ALPHA", "CONFIRM_JUMPS", "CapReading", "CapSensor", "CapStream", "ExpFilter", "Frame",

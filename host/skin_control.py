@@ -373,15 +373,8 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
             cmd = Commander(stream, skins)
-            t0 = None
             t_prev = None
-            while True:
-                frame = stream.next_frame()
-                if t0 is None:
-                    t0 = frame.t_s
-                t = frame.t_s - t0
-                if t > duration + 1e-9:
-                    break
+            for t, frame in stream.timed_frames(duration):
                 dt = 0.0 if t_prev is None else t - t_prev
                 t_prev = t
                 for a in frame.missing:

@@ -5,6 +5,8 @@ started, even when the body fails (without hiding the body's own error)."""
 
 from __future__ import annotations
 
+import math
+
 
 class ReportStream:
     """Base of the report streams: subclasses set `interval_s`, `tick` (-1 before the first
@@ -43,6 +45,26 @@ class ReportStream:
     def __iter__(self):
         while True:
             yield self.next()
+
+    def frames_for(self, seconds: float) -> list:
+        """For the streams that group reports into frames of `frame_s` (`next_frame()`): the frames
+        until the cadence has advanced by `seconds` (⌈seconds / frame_s⌉ frames)."""
+        n = max(1, math.ceil(seconds / self.frame_s - 1e-9))
+        return [self.next_frame() for _ in range(n)]
+
+    def timed_frames(self, duration_s: float):
+        """For the streams that group reports into frames (`next_frame()`): `(t, frame)` from the
+        next frame on, `t` in seconds since that first frame, until `t` passes `duration_s` (the
+        frame past the end is read and dropped, as a control loop ends on it)."""
+        t0 = None
+        while True:
+            frame = self.next_frame()
+            if t0 is None:
+                t0 = frame.t_s
+            t = frame.t_s - t0
+            if t > duration_s + 1e-9:
+                return
+            yield t, frame
 
     @property
     def t_s(self) -> float:
