@@ -1012,7 +1012,7 @@ def _add_skin_commands(sub, leaf) -> None:
     q.add_argument("--learn", action="store_true", help="run the learning sequence first (as 7.4.2 did each run)")
     q.add_argument("--duration", type=positive_float, metavar="S", help="seconds (default: step 10, others 40)")
     q.add_argument("--kappa", type=nonnegative_float, metavar="PER_M",
-                   help="step curvature (default 3) or largest spiral curvature (default 4)")
+                   help="step curvature (default 1) or largest spiral curvature (default 4)")
     q.add_argument("--phi", type=_number, default=0.0, metavar="DEG", help="step direction (default 0°: +kappa_x)")
     q.add_argument("--max-psi", type=positive_float, default=25.0, metavar="PSI",
                    help="pressure limit; set points beyond it are clamped and reported (default 25)")
@@ -1121,7 +1121,8 @@ def cmd_skin_estimate(args, out: TextIO) -> int:
     with _open_board(args) as board:
         skins = _skins_from(board, cal)
         for k, cond in enumerate(conditions):
-            got = hold_pressures(board, skins, cond, settle_s=args.settle, average_s=args.average)
+            got = hold_pressures(board, skins, cond, settle_s=args.settle, average_s=args.average,
+                                 progress=_progress())
             for d in got:
                 d["condition"] = k + 1
             docs += got
@@ -1143,6 +1144,10 @@ def cmd_skin_estimate(args, out: TextIO) -> int:
     if truth:
         head += ["camera kx", "camera ky", "error (1/m)"]
     _table(head, rows, out, align="rrllll")
+    for d in docs:
+        if d["lost_sensors"]:
+            out.write(f"note: condition {d['condition']}: {', '.join(d['lost_sensors'])} "
+                      "stopped answering; estimated from the remaining sensors (eq. 6.2)\n")
     if truth:
         worst = max(d.get("error_per_m", 0.0) for d in docs)
         out.write(f"\nlargest error {worst:.2f} 1/m (thesis 7.4.1: at most 0.7 1/m)\n")
@@ -1151,7 +1156,7 @@ def cmd_skin_estimate(args, out: TextIO) -> int:
 
 def cmd_skin_track(args, out: TextIO) -> int:
     from host.skin_calibration import load_calibration
-    from host.skin_control import track
+    from host.skin_control import CONTROL_HZ, KD, KP, track
     from host.skin_learning import kn_mm2_to_n_m2, learn
     from host.skin_plot import plot_track
     from host.skin_references import by_name
@@ -1189,7 +1194,7 @@ def cmd_skin_track(args, out: TextIO) -> int:
     doc = {"port": port, "trajectory": args.trajectory, "controller": args.controller, "duration_s": ref.duration_s,
            "kb_model": None if args.controller == "feedback" else kind,
            "kb_kn_mm2": {str(k): (None if v is None else v * 1e3) for k, v in res.kb_n_m2.items()},
-           "control_hz": 10.0, "kp": 0.75, "kd": 0.005, "max_psi": args.max_psi, "segments": reports,
+           "control_hz": CONTROL_HZ, "kp": KP, "kd": KD, "max_psi": args.max_psi, "segments": reports,
            "events": res.events, "learning": [r.as_dict() for r in learned]}
     if args.json:
         _dump_json(doc, out)
@@ -1202,10 +1207,14 @@ def cmd_skin_track(args, out: TextIO) -> int:
     rows = []
     for r in reports:
         rows.append([str(r["skin"]), _fmt(r["mean_error_per_m"], 3), _fmt(r["settling_time_s"], 2),
-                     _fmt(r.get("mean_true_error_per_m"), 3), " ".join(_fmt(v, 2) for v in r["error_per_second_per_m"][:12])
-                     + (" ..." if len(r["error_per_second_per_m"]) > 12 else "")])
-    _table(["skin", "mean error (1/m)", "settling (s)", "camera error (1/m)", "average error per second (1/m)"],
-           rows, out, align="rrrrl")
+                     _fmt(r.get("mean_true_error_per_m"), 3)])
+    _table(["skin", "mean error (1/m)", "settling (s)", "camera error (1/m)"], rows, out, align="rrrr")
+    for r in reports:
+        # every second of the run, ten to a line (a spiral's saturating end is where it matters)
+        per_s = r["error_per_second_per_m"]
+        out.write(f"skin {r['skin']}: average error per second (1/m), from t = 0 s:\n")
+        for k in range(0, len(per_s), 10):
+            out.write(f"  {k:3d} s: " + " ".join(f"{v:5.2f}" for v in per_s[k:k + 10]) + "\n")
     for r in reports:
         if r["clamped_s"]:
             out.write(f"skin {r['skin']}: desired states beyond reach: pressures clamped at {args.max_psi:g} psi on "

@@ -28,7 +28,11 @@ Combined: p = p_ff + Δp, with Δp accumulated by eq. 7.8 on top of the feedforw
 Limits: every pressure is clamped to [0, `max_psi`] (25 psi by default, the top of the actuators'
 characterization, ``host/skin.py``); the feedback accumulator is held so that p_ff + Δp stays inside
 (no wind-up). A desired state beyond reach therefore saturates the pressures at the limit; each
-frame records which actuators were clamped high and the run reports it.
+frame records which actuators were clamped high and the run reports it. Feedforward also finds a
+state out of reach where eq. 7.6 makes an actuator so short that eq. 7.3 no longer gains force with
+pressure (b1 + b3·l <= 0; with the lab's fits near 75-80 mm, κd·r ≈ 0.2) or no longer than 0
+(κd·r >= 1): eq. 7.5 would there give a negative pressure (0 psi, a vented actuator, for the
+largest curvatures) or none; that actuator is set to the limit and counts as clamped.
 
 Timing: one control step per frame of the skin stream (every 100 ms of the board's cadence, 96 ms
 with two skins' sensors; ``host/capsensor.py``); dt is the frames' cadence difference. Set points
@@ -103,7 +107,8 @@ def actuator_lengths(kxd: float, kyd: float, l_seg: float, r: float) -> tuple[fl
 
 def feedforward_pressures(kxd: float, kyd: float, kb: float, r: float, l_seg: float,
                           fits: Sequence[ActuatorFit]) -> list[float]:
-    """Eqs. 7.5–7.7: the unclamped pressures (psi) of actuators 1–4 (0 where no force is wanted)."""
+    """Eqs. 7.5–7.7: the unclamped pressures (psi) of actuators 1–4 (0 where no force is wanted,
+    ``math.inf`` where no pressure gives the force: see the module docstring's Limits)."""
     forces = feedforward_forces(kxd, kyd, kb, r)
     lengths = actuator_lengths(kxd, kyd, l_seg, r)
     out = []
@@ -111,10 +116,15 @@ def feedforward_pressures(kxd: float, kyd: float, kb: float, r: float, l_seg: fl
         if f <= 0:
             out.append(0.0)
             continue
-        p = fit.pressure_psi(f, length * 1e3)
-        if not math.isfinite(p):
-            raise ValueError(f"eq. 7.5 has no pressure for {fit.name or 'an actuator'} at "
-                             f"{length * 1e3:.1f} mm (b1 + b3·l = 0)")
+        l_mm = length * 1e3
+        b1, b3 = fit.b[1], fit.b[3]
+        p = fit.pressure_psi(f, l_mm)
+        if length <= 0.0 or not b1 + b3 * l_mm > 0.0 or not math.isfinite(p):
+            # eq. 7.6 asks for an actuator no longer than 0, or one so short that eq. 7.3 no longer
+            # gains force with pressure (b1 + b3·l <= 0: beyond the shortest length the actuator
+            # was characterized at, where eq. 7.5's pressure turns negative): out of reach
+            out.append(math.inf)
+            continue
         out.append(max(0.0, p))
     return out
 
@@ -438,7 +448,11 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
                    progress: Callable[[str], None] = lambda s: None) -> list[dict[str, Any]]:
     """Set fixed pressures (one list of four per skin), wait `settle_s`, and average the estimated
     state over `average_s` (with the camera's state, when there is one and `truth`). The actuators
-    are vented afterwards. For `skin estimate` and Table 7.1."""
+    are vented afterwards. For `skin estimate` and Table 7.1.
+
+    A board that stops answering is named through `progress` and in the skin's ``lost_sensors``;
+    the estimate goes on from the remaining sensors where eq. 6.2 allows (``degraded``), and
+    otherwise :class:`ControlStopped` says which sensors are missing."""
     if len(pressures_psi) != len(skins):
         raise ValueError("one list of four pressures per skin")
     for ps in pressures_psi:
@@ -448,6 +462,18 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
             if not (MIN_PSI <= p <= MAX_PSI):
                 raise ValueError(f"pressure {p:g} psi is outside {MIN_PSI:g}-{MAX_PSI:g} psi")
     camera = (instruments_of(firmata) or {}).get("camera") if truth else None
+    lost: dict[int, list[str]] = {s.number: [] for s in skins}
+    reported: set[int] = set()
+    vented = False
+
+    def note_missing(t: float, missing: Sequence[int]) -> None:
+        for a in missing:
+            if a not in reported:
+                reported.add(a)
+                sk = next(s for s in skins if a in s.layout.boards)
+                lost[sk.number].append(sk.sensors[a].name)
+                progress(f"{sk.sensors[a].label} stopped answering at t = {t:.2f} s")
+
     try:
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
@@ -455,18 +481,33 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
             for s, ps in zip(skins, pressures_psi):
                 for a, p in zip(s.layout.regulators, ps):
                     cmd.set_psi(a, p)
-            stream.frames_for(settle_s)
+            frames = stream.frames_for(settle_s)
+            t0 = frames[0].t_s
+            for fr in frames:
+                note_missing(fr.t_s - t0, fr.missing)
             ests = {s.number: s.calibration.estimator() for s in skins}
             states: dict[int, list[State]] = {s.number: [] for s in skins}
             truths: dict[int, list[tuple[float, float]]] = {s.number: [] for s in skins}
             for fr in stream.frames_for(average_s):
+                t = fr.t_s - t0
+                note_missing(t, fr.missing)
                 tr = _camera_truth(camera, len(skins)) if camera is not None else None
                 for k, s in enumerate(skins):
-                    states[s.number].append(ests[s.number].estimate(frame_lengths(fr, s, s.calibration)))
+                    try:
+                        states[s.number].append(ests[s.number].estimate(frame_lengths(fr, s, s.calibration)))
+                    except EstimationError as exc:
+                        why = f"{', '.join(lost[s.number])} not answering: " if lost[s.number] else ""
+                        raise ControlStopped(f"skin {s.number} at t = {t:.2f} s: {why}{exc}") from None
                     if tr is not None:
                         truths[s.number].append(tr[k])
+    except ControlStopped as exc:
+        vented = True
+        ok = vent_all(skins)
+        raise ControlStopped(f"{exc}; {'actuators vented' if ok else 'could not confirm the actuators vented'}, "
+                             "estimate stopped") from None
     finally:
-        vent_all(skins)
+        if not vented:
+            vent_all(skins)
     out = []
     for s, ps in zip(skins, pressures_psi):
         st = states[s.number]
@@ -474,7 +515,8 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
         ky = float(np.mean([x.ky for x in st]))
         doc = {"skin": s.number, "pressures_psi": list(ps), "kx_per_m": kx, "ky_per_m": ky,
                "kx_sd_per_m": float(np.std([x.kx for x in st])), "ky_sd_per_m": float(np.std([x.ky for x in st])),
-               "sensors": _sensor_text(st[-1]), "degraded": any(x.degraded for x in st)}
+               "sensors": _sensor_text(st[-1]), "degraded": any(x.degraded for x in st),
+               "lost_sensors": lost[s.number]}
         if truths[s.number]:
             tx = float(np.mean([v[0] for v in truths[s.number]]))
             ty = float(np.mean([v[1] for v in truths[s.number]]))

@@ -38,6 +38,8 @@ from host.skin_estimation import EstimationError, Estimator, State
 LEARNING_PRESSURES_PSI = (15.0, 18.5, 22.0)
 #: the thesis's learned figures on one segment, kN·mm² (7.4.2)
 THESIS_KB_KN_MM2 = {"dragonskin10": 65.0, "smoothsil935": 105.0}
+#: the generalized model's bending stiffness, kN·mm² (7.4.2: "the bending stiffness was set at
+#: Kb = 60 kN mm²")
 GENERALIZED_KB_KN_MM2 = 60.0
 
 

@@ -121,11 +121,18 @@ def infinity(duration_s: float = 40.0, l_seg: float = 0.1, kappa_max: float = SP
                      lambda th: (math.sin(th), math.sin(th) * math.cos(th)))
 
 
+#: the default step (1/m): the thesis does not give the size of 7.4.2's step; one actuator at 25 psi
+#: bends the emulated Smooth-Sil segment to 1.4 1/m and the Dragon Skin one to 1.9 (the camera's
+#: reading, `skin estimate --pressures 0,0,0,25`), so 1 1/m is inside reach on both
+STEP_KAPPA_DEFAULT = 1.0
+
+
 def by_name(name: str, *, duration_s: float | None = None, kappa: float | None = None, phi_rad: float = 0.0,
             l_seg: float = 0.1, delay_s: float = 1.0) -> Reference:
     n = name.lower()
     if n == "step":
-        return step(3.0 if kappa is None else kappa, phi_rad, 10.0 if duration_s is None else duration_s, delay_s)
+        return step(STEP_KAPPA_DEFAULT if kappa is None else kappa, phi_rad,
+                    10.0 if duration_s is None else duration_s, delay_s)
     k = SPIRAL_KAPPA_MAX if kappa is None else kappa
     d = 40.0 if duration_s is None else duration_s
     if n == "spiral":

@@ -43,6 +43,29 @@ def test_eq_7_5_pressures():
     assert p[3] == pytest.approx(2 * 0.06 / 0.0175 / 1.0965)
 
 
+def test_eq_7_5_out_of_reach_lengths_saturate():
+    """Where eq. 7.6 makes the actuator so short that eq. 7.3 no longer gains force with pressure
+    (b1 + b3·l <= 0), or no longer than 0, no pressure gives the force: +inf, which the controller
+    clamps at its limit and flags (not eq. 7.5's negative pressure, which would vent it)."""
+    # F = p (l[mm] − 80) / 20: b1 + b3·l = 0 at 80 mm
+    fits = [ActuatorFit(0, "a", (0.0, -4.0, 0.0, 0.05, 0.0))] * 4
+    kappa = 0.15 / R                                     # actuator 4 at 100 (1 − 0.15) = 85 mm
+    assert feedforward_pressures(kappa, 0.0, KB, R, 0.1, fits)[3] == pytest.approx(
+        (kappa * KB / R) / (-4.0 + 0.05 * 85.0))
+    for kappa in (0.2 / R, 0.5 / R, 1.0 / R, 3.0 / R):   # 80 mm, 50 mm, 0 mm, −200 mm
+        p = feedforward_pressures(kappa, -kappa, KB, R, 0.1, fits)
+        assert p[3] == math.inf and p[0] == math.inf, kappa
+        assert p[1] == p[2] == 0.0
+    ff = SegmentController(skin(kb=KB), "feedforward", step(1.0))
+    ff.fits = fits
+    p, sat = ff.command(0.5 / R, 0.0, state(0, 0), 0.1)
+    assert p == [0.0, 0.0, 0.0, 25.0] and sat == [False, False, False, True]
+    comb = SegmentController(skin(kb=KB), "combined", step(1.0))
+    comb.fits = fits
+    p, sat = comb.command(0.5 / R, 0.0, state(0, 0), 0.1)
+    assert p == [0.0, 0.0, 0.0, 25.0] and sat[3]
+
+
 def test_pd_eq_7_8_by_hand():
     pd = PD()
     # κx,d = 2 > 0: p2 = 0, p4 += 0.75 · 2 (no derivative on the first step)
@@ -282,4 +305,29 @@ def test_loop_losing_an_axis_stops_and_vents():
     assert "\n" not in text
     assert "skin 1 at t = 2.00 s: vertical sensor 2 of skin 1, vertical sensor 4 of skin 1 not answering" in text
     assert text.endswith("actuators vented, control stopped")
+    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
+
+
+def test_hold_a_lost_board_is_named_and_the_estimate_goes_on():
+    from host.skin_control import hold_pressures
+    board = ModelSegment(kb=0.03, missing_after={21: 1.0})
+    said = []
+    [doc] = hold_pressures(board, [model_skin(board, kb=0.03)], [[0.0, 0.0, 0.0, 10.0]], settle_s=2.0,
+                           average_s=1.0, progress=said.append)
+    assert doc["lost_sensors"] == ["vertical sensor 2 of skin 1"] and doc["degraded"]
+    assert doc["sensors"].startswith("x:4")
+    assert said == ["vertical sensor 2 of skin 1 (capacitive board at I2C address 21 (0x15)) stopped answering "
+                    "at t = 1.00 s"]
+    assert doc["kx_per_m"] > 0.5                 # still the bend actuator 4 makes, from sensor 4 alone
+
+
+def test_hold_losing_an_axis_stops_and_vents():
+    from host.skin_control import hold_pressures
+    board = ModelSegment(kb=0.03, missing_after={21: 1.0, 23: 1.0})
+    with pytest.raises(ControlStopped) as e:
+        hold_pressures(board, [model_skin(board, kb=0.03)], [[0.0, 0.0, 0.0, 10.0]], settle_s=0.5, average_s=1.0)
+    text = str(e.value)
+    assert "\n" not in text
+    assert "skin 1 at t = 1.00 s: vertical sensor 2 of skin 1, vertical sensor 4 of skin 1 not answering" in text, text
+    assert text.endswith("actuators vented, estimate stopped")
     assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
