@@ -493,11 +493,11 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
             pneumatics[name] = PneumaticLink(sim, plant, [regulators[r["name"]] for r in feeding])
     rig = Rig(cfg["name"], path, cfg, sim, bus, uno, regulators, actuators, pneumatics)
     _build_beams(rig, cfg, path, trace)
-    _build_skins(rig, cfg, path)
+    _build_skins(rig, cfg, path, trace)
     return rig
 
 
-def _build_skins(rig: Rig, cfg: dict, path: Path) -> None:
+def _build_skins(rig: Rig, cfg: dict, path: Path, trace: Callable[[dict], None] | None) -> None:
     """The robotic skins of seed chapters 6-8: a robot per `[[skin_robot]]`, its actuators' lengths
     imposed on the regulators' chambers, its sensors read by capacitive boards on the bus."""
     seed = cfg["seed"]
@@ -530,7 +530,8 @@ def _build_skins(rig: Rig, cfg: dict, path: Path) -> None:
                 raise RigError(f"{loc('actuator', i)}: no regulator feeds actuator {a['name']!r}")
         chambers = [rig.actuators[wired[k][1]["name"]] for k in range(robot.n_actuators)]
         link = SkinLink(rig.sim, robot, chambers,
-                        [rig.pneumatics[wired[k][1]["name"]] for k in range(robot.n_actuators)])
+                        [rig.pneumatics[wired[k][1]["name"]] for k in range(robot.n_actuators)],
+                        name=r["name"], trace=trace)
         rig.skin_robots[r["name"]] = robot
         rig.skin_links[r["name"]] = link
         harnesses: dict[int, SkinHarness] = {}

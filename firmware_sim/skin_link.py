@@ -14,6 +14,12 @@ capacitive sensor boards, in virtual time.
   (`plants/skin_robot.py`, which steps that lag exactly whatever the step), the host's 10 ms
   board slot (`host/capsensor.py`), and five of the regulators' 2 ms pneumatic ticks, whose pressures it samples.
 
+Buckling: after each tick the robot's segments are checked against eq. 8.31 (`SkinRobot.buckling`);
+a segment whose compressive load exceeds its Timoshenko buckling force is logged once per episode
+(until its load falls back below) and written to the rig's trace as a `{"kind": "buckling", ...}`
+record. The plant itself does not buckle (`plants/skin_robot.py`): the record says where its
+constant-curvature model leaves the seed's design rule (sect. 8.2).
+
 Instruments (`TensileFixtureControl`, `ActuatorFixtureControl`): the Instron of seed 7.3.1/7.3.2
 addressed by the I2C address of the board the host knows the part by. While the fixture holds a
 sensor, its board measures the loose sensor at the fixture's length instead of the skin's; while it
@@ -25,11 +31,14 @@ curvatures and the tip, and Delta_skin of a skin numbered from 1.
 
 from __future__ import annotations
 
+import logging
 from typing import Any, Callable, Sequence
 
 from bus.clock import MS, S, Event, Simulator
 from firmware_sim.pneumatic_link import PneumaticLink
 from plants.mckibben import McKibben
+
+log = logging.getLogger(__name__)
 
 #: how often the robot follows the pressures
 TICK_NS = 10 * MS
@@ -42,12 +51,16 @@ class SkinLink:
     chamber, the pneumatic link of the regulators that fill it."""
 
     def __init__(self, sim: Simulator, robot: Any, chambers: Sequence[McKibben],
-                 pneumatics: Sequence[PneumaticLink]):
+                 pneumatics: Sequence[PneumaticLink], name: str = "robot",
+                 trace: Callable[[dict], None] | None = None):
         if not len(chambers) == len(pneumatics) == robot.n_actuators:
             raise ValueError(f"the robot has {robot.n_actuators} actuators: give as many chambers "
                              f"({len(chambers)}) and pneumatic links ({len(pneumatics)})")
         self.sim = sim
         self.robot = robot
+        self.name = name
+        self.trace = trace
+        self._buckled: set[int] = set()               # segments in a buckling episode
         self.chambers = list(chambers)
         self.pneumatics = list(pneumatics)
         self.t = sim.now
@@ -77,6 +90,22 @@ class SkinLink:
         self.t = t_ns
         self.ticks += 1
         self._impose(self.robot.actuator_lengths_m())
+        over = self.robot.buckling()
+        if over or self._buckled:
+            self._watch_buckling(over)
+
+    def _watch_buckling(self, over: list[tuple[int, float, float]]) -> None:
+        now = {i for i, _, _ in over}
+        for i, load, limit in over:
+            if i not in self._buckled:
+                material = self.robot.params.segments[i].material.name
+                log.warning("%s: segment %d (%s) at %.2f s: compressive load %.2f N exceeds the Timoshenko "
+                            "buckling force %.2f N (eq. 8.31)", self.name, i + 1, material, self.t / S, load,
+                            limit)
+                if self.trace is not None:
+                    self.trace({"t_ns": self.t, "kind": "buckling", "robot": self.name, "segment": i + 1,
+                                "load_n": round(load, 3), "limit_n": round(limit, 3)})
+        self._buckled = now
 
     def _impose(self, lengths: Sequence[float]) -> None:
         """Each chamber takes its actuator's length; the network of a chamber that moved plans anew."""

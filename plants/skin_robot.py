@@ -914,14 +914,17 @@ class SkinRobot:
         ``evaluation_interval_s`` ago)."""
         return self._ev["axial"].copy()
 
+    def buckling(self) -> list[tuple[int, float, float]]:
+        """(segment index, compressive load N, Timoshenko buckling force N) of each segment whose
+        compressive load exceeds the buckling force (eq. 8.31), at the last evaluation of the loads."""
+        fb = self._fb
+        return [(i, -f, fb[i]) for i, f in enumerate(self._ev["axial"]) if -f > fb[i]]
+
     def buckling_warnings(self) -> list[str]:
-        """Segments whose compressive load exceeds the Timoshenko buckling force (eq. 8.31)."""
-        out = []
-        for i, f in enumerate(self._ev["axial"]):
-            if -f > self._fb[i]:
-                out.append(f"segment {i + 1} ({self.params.segments[i].material.name}): compressive load "
-                           f"{-f:.2f} N exceeds the Timoshenko buckling force {self._fb[i]:.2f} N (eq. 8.31)")
-        return out
+        """`buckling()` as one line per segment."""
+        return [f"segment {i + 1} ({self.params.segments[i].material.name}): compressive load {load:.2f} N "
+                f"exceeds the Timoshenko buckling force {limit:.2f} N (eq. 8.31)"
+                for i, load, limit in self.buckling()]
 
     @property
     def settled(self) -> bool:

@@ -212,3 +212,29 @@ def test_the_twisting_skin_twists_the_segment_and_the_parallel_skin_does_not():
         twist[name] = rig.skin_robots["robot"].segment_states()[0][3]      # alpha, rad
     assert abs(twist["skin-twist"]) > 0.1
     assert abs(twist["skin-2seg"]) < 1e-6
+
+
+def test_buckling_is_logged_once_per_episode_and_traced(caplog):
+    """Eq. 8.31: all four McKibbens of skin-1seg pulling hard load the Dragon Skin segment beyond its
+    Timoshenko buckling force (4.5 N); the link says so once, and again only after the load has
+    fallen back below and risen again."""
+    import logging
+    records = []
+    rig = build_rig("skin-1seg", trace=records.append)
+    rig.start()
+    robot = rig.skin_robots["robot"]
+    with caplog.at_level(logging.WARNING, logger="firmware_sim.skin_link"):
+        for episode in range(2):
+            for a in (10, 11, 12, 13):
+                manual(rig, a, INFLATE)
+            rig.sim.run(until=rig.sim.now + 4 * S)
+            [(segment, load, limit)] = robot.buckling()
+            assert segment == 0 and load > limit == pytest.approx(robot._fb[0])
+            for a in (10, 11, 12, 13):
+                manual(rig, a, 0)
+            rig.sim.run(until=rig.sim.now + 4 * S)
+            assert robot.buckling() == []
+    hits = [r for r in records if r.get("kind") == "buckling"]
+    assert len(hits) == 2 and {r["segment"] for r in hits} == {1}
+    assert all(r["load_n"] > r["limit_n"] for r in hits) and hits[1]["t_ns"] > hits[0]["t_ns"] + 4 * S
+    assert caplog.text.count("exceeds the Timoshenko buckling force") == 2
