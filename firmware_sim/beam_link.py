@@ -34,6 +34,9 @@ from plants.beam import Beam
 
 log = logging.getLogger(__name__)
 
+#: what `ain_gauges` names for an input wired to the conditioning board's reference (the bench
+#: supply's 2.50 V that both amplifiers are referred to, seed 4.5.2)
+REFERENCE = "reference"
 #: longest beam step: the SMA's thermal time constant is ~3 s and the beam swings at a few Hz; the
 #: open-loop transient at 10 ms stays within 0.7° of the same run at 1 ms (tests/firmware_sim/test_beam_rig.py)
 MAX_STEP_NS = 10 * MS
@@ -45,10 +48,11 @@ HISTORY_NS = 10 * S
 
 class BeamLink:
     def __init__(self, sim: Simulator, beam: Beam, left: SmaDriver, right: SmaDriver,
-                 conditioners: Sequence[StrainConditioner], ain_gauges: Sequence[int | None],
+                 conditioners: Sequence[StrainConditioner], ain_gauges: Sequence[int | str | None],
                  supply: BenchSupply = BenchSupply(), trace: Callable[[dict], None] | None = None):
         """`conditioners[k]` reads gauge k (0 = left, 1 = right); `ain_gauges[i]` names the
-        gauge whose conditioner output reaches ADS1115 input AINi (None: the input is grounded)."""
+        gauge whose conditioner output reaches ADS1115 input AINi, or `REFERENCE` for the
+        conditioning board's 2.50 V reference (None: the input is grounded)."""
         self.sim = sim
         self.beam = beam
         self.left, self.right = left, right
@@ -80,7 +84,9 @@ class BeamLink:
         r = self._resistances_at(t_ns)
         out = [0.0, 0.0, 0.0, 0.0]
         for i, g in enumerate(self.ain_gauges):
-            if g is not None:
+            if g is REFERENCE:
+                out[i] = self.conditioners[0].params.reference_v
+            elif g is not None:
                 out[i] = self.conditioners[g].output_v(r[g])
         return out[0], out[1], out[2], out[3]
 

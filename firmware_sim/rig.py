@@ -8,8 +8,11 @@ path to a `.py` file defining a `Sketch` subclass as `SKETCH`); and arrays of de
 the pneumatic bench; `[[ads1115]]` (`name`, `address`, `vdd_v`) and `[[beam]]` (`name`, `type`:
 `prismatic`, `nonprismatic` or `nonhomogeneous`; `ads1115`: the converter its gauges feed;
 `left_pin`, `right_pin`: the Uno PWM pins of its coils' drivers; `left_ain`, `right_ain`: the
-converter inputs of its gauges; `overheat_c`: the coil temperature reported as overheating) for
-the SMA beams of seed chapter 4; `[[skin_robot]]` (`name`, `preset`: `skin-1seg`, `skin-2seg` or
+converter inputs of its gauges; `reference_ain`: the input wired to the conditioning board's
+2.50 V reference, so that a host can read each gauge differentially against it (-1: not wired; the
+built-in beam rigs wire it to AIN3, the one input every differential pair with AIN0 or AIN1 may
+share); `overheat_c`: the coil temperature reported as overheating, above the 22 °C room and below
+the 390 °C the coils were shape-set at) for the SMA beams of seed chapter 4; `[[skin_robot]]` (`name`, `preset`: `skin-1seg`, `skin-2seg` or
 `skin-twist`; `material`: the segment elastomer of `skin-1seg`), `[[capsensor]]` (`name`,
 `address`, `robot`, `sensor`: the robot's sensor index) and, on `[[actuator]]`, `robot` and
 `robot_actuator` (the robot's actuator whose length the chamber takes) for the robotic skins of
@@ -45,7 +48,7 @@ from bus.i2c import DuplicateAddress, I2CBus
 from firmware_sim.ads1115 import ADS1115
 from firmware_sim.arduino.pins import PWM_FREQUENCY_HZ
 from firmware_sim.arduino.uno import Sketch, Uno
-from firmware_sim.beam_link import AngleJigControl, AngleScaleReader, BeamLink
+from firmware_sim.beam_link import REFERENCE, AngleJigControl, AngleScaleReader, BeamLink
 from firmware_sim.capacitive_board import CIRCUIT, CapacitiveBoard, SkinHarness
 from firmware_sim.pic_regulator import PROFILES, PicRegulator
 from firmware_sim.pneumatic_link import PneumaticLink
@@ -54,6 +57,7 @@ from firmware_sim.skin_link import (ActuatorFixtureControl, CameraControl, Ruler
 from firmware_sim.sma_driver import SmaDriver
 from firmware_sim.strain_conditioner import StrainConditioner
 from plants.beam import BEAMS, Beam
+from plants.sma import CoilParams
 from plants.mckibben import McKibben, McKibbenParams
 from plants.pneumatics import ChannelParams, PneumaticPlant
 from plants.segment import MATERIALS
@@ -62,6 +66,8 @@ from plants.skin_instruments import Camera, Ruler
 from plants.skin_robot import SKIN_PRESETS, build_robot
 
 RIG_DIR = Path(__file__).with_name("rigs")
+#: the coils' room temperature (plants/sma.py), the floor of a beam's `overheat_c`
+COIL_AMBIENT_K = CoilParams().ambient_k
 SKETCH_PACKAGE = "firmware_sim.sketches"
 
 
@@ -88,7 +94,7 @@ DEVICES = {
     "ads1115": {"name": (str, None), "address": (int, 0x48), "vdd_v": (float, 5.0)},
     "beam": {"name": (str, None), "type": (str, "prismatic"), "ads1115": (str, None),
              "left_pin": (int, 5), "right_pin": (int, 6), "left_ain": (int, 0), "right_ain": (int, 1),
-             "overheat_c": (float, 150.0)},
+             "reference_ain": (int, -1), "overheat_c": (float, 150.0)},
     # seed ch. 7-8: the skins' segments and their capacitive sensor boards
     # `material`: the segment of skin-1seg (default dragonskin10); the other presets fix theirs
     "skin_robot": {"name": (str, None), "preset": (str, None), "material": (str, "")},
@@ -317,12 +323,19 @@ def _check(cfg: dict, loc: _Locator) -> None:
             if ("pin", b[k]) in used:
                 raise loc.error(f"pin {b[k]} drives both {used[('pin', b[k])]} and {b['name']}", "beam", i, k)
             used[("pin", b[k])] = b["name"]
-        for k in ("left_ain", "right_ain"):
+        for k in ("left_ain", "right_ain", "reference_ain"):
+            if k == "reference_ain" and b[k] == -1:
+                continue
             if not 0 <= b[k] <= 3:
-                raise loc.error(f"{k} must be an ADS1115 input 0..3, got {b[k]}", "beam", i, k)
+                what = "an ADS1115 input 0..3" + (" (or -1: not wired)" if k == "reference_ain" else "")
+                raise loc.error(f"{k} must be {what}, got {b[k]}", "beam", i, k)
             if (b["ads1115"], b[k]) in used:
                 raise loc.error(f"{b['ads1115']} AIN{b[k]} is wired twice", "beam", i, k)
             used[(b["ads1115"], b[k])] = b["name"]
+        room_c, shape_set_c = COIL_AMBIENT_K - 273.15, 390.0     # plants/sma.py; appendix A.1.3
+        if not room_c < b["overheat_c"] < shape_set_c:
+            raise loc.error(f"overheat_c must lie between the {room_c:g} °C room and the {shape_set_c:g} °C "
+                            f"the coils were shape-set at, got {b['overheat_c']:g}", "beam", i, "overheat_c")
     robots = {r["name"] for r in cfg["skin_robot"]}
     for i, r in enumerate(cfg["skin_robot"]):
         if r["preset"] not in SKIN_PRESETS:
@@ -449,6 +462,7 @@ class Rig:
                    "coils": {"left": {"pin": b["left_pin"], "driver": "sma-current-driver"},
                              "right": {"pin": b["right_pin"], "driver": "sma-current-driver"}},
                    "gauges": {"left": {"ain": b["left_ain"]}, "right": {"ain": b["right_ain"]}},
+                   "reference_ain": None if b["reference_ain"] < 0 else b["reference_ain"],
                    "overheat_c": b["overheat_c"]} for b in cfg["beam"]),
                 *({"name": r["name"], "kind": "skin-robot", "preset": r["preset"],
                    "segments": [seg.material.name for seg in self.skin_robots[r["name"]].params.segments],
@@ -587,8 +601,10 @@ def _build_beams(rig: Rig, cfg: dict, path: Path, trace: Callable[[dict], None] 
         beam = Beam(params, rng=device_rng(seed, b["name"]))
         conditioners = [StrainConditioner(f"{b['name']}.{side}", device_rng(seed, f"{b['name']}.{side}"))
                         for side in ("left", "right")]
-        ain: list[int | None] = [None] * 4
+        ain: list[int | str | None] = [None] * 4
         ain[b["left_ain"]], ain[b["right_ain"]] = 0, 1
+        if b["reference_ain"] >= 0:
+            ain[b["reference_ain"]] = REFERENCE
         link = BeamLink(sim, beam, SmaDriver(f"{b['name']}.left", b["left_pin"]),
                         SmaDriver(f"{b['name']}.right", b["right_pin"]), conditioners, ain, trace=trace)
         rig.uno.pins.on_change(link.on_pin)

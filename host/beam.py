@@ -42,9 +42,18 @@ ANGLE_LIMIT_DEG = 60.0
 FULL_SCALE_DEG = 2 * ANGLE_LIMIT_DEG
 
 ADS1115_ADDRESS = 0x48
-GAUGE_CHANNELS = (Mux.AIN0, Mux.AIN1)
-#: outputs are 2.5 V + the amplified gauge voltage, inside ±4.096 V
-GAUGE_PGA = Pga.FS_4_096V
+#: how the two gauges reach the ADS1115 (issue: "two single-ended or differential channels"):
+#: - ``single``: AIN0 and AIN1 against GND. The conditioning outputs are 2.5 V + the amplified
+#:   gauge voltage (3.0-3.5 V), inside ±4.096 V (125 µV per count).
+#: - ``differential``: AIN0 and AIN1 each against AIN3, where the board's 2.50 V reference is wired:
+#:   only the amplified gauge voltage (0.5-1.0 V), inside ±2.048 V (62.5 µV per count), and the
+#:   reference's own drift cancels. Eq. 4.1 is fitted to whichever voltages were read, so a
+#:   calibration holds only for the inputs it was made with (it records them).
+GAUGE_INPUTS: dict[str, tuple[tuple[Mux, Mux], Pga]] = {
+    "single": ((Mux.AIN0, Mux.AIN1), Pga.FS_4_096V),
+    "differential": ((Mux.AIN0_AIN3, Mux.AIN1_AIN3), Pga.FS_2_048V),
+}
+GAUGE_CHANNELS, GAUGE_PGA = GAUGE_INPUTS["single"]
 GAUGE_DATA_RATE = DataRate.SPS_128
 #: Firmata sampling interval; with two channels a frame (both gauges) every 2 × 50 ms = 10 Hz
 SAMPLING_INTERVAL_MS = 50
@@ -53,6 +62,14 @@ CONTROL_HZ = 1000.0 / (SAMPLING_INTERVAL_MS * len(GAUGE_CHANNELS))
 COIL_A_PIN = 5      # towards positive angles
 COIL_B_PIN = 6      # towards negative angles
 PWM_MAX = 255
+#: the host's current cap (default for every driving command): the highest PWM whose coil current
+#: the 0.25 mm coils carry continuously below the bench's 150 °C overheating limit. Through the
+#: driver of Fig. 4.6(c) with its 1 Ω shunt, PWM 32 on a Timer0 pin sets (33/256)·5 V = 0.645 A,
+#: a steady ~143 °C in still air; PWM 33 (0.664 A) settles at ~151 °C, and the MOSFET's 700 mA
+#: (from PWM 35) at ~165 °C, which the thesis's gains would hold for as long as a target stays out
+#: of reach (firmware_sim/sma_driver.py, plants/sma.py). Fig. 4.8's 0.6 A is PWM 30. A bench with
+#: another shunt or wire needs its own cap (--max-pwm).
+SAFE_MAX_PWM = 32
 
 COILS = {"a": COIL_A_PIN, "b": COIL_B_PIN}
 #: how long :meth:`SMADrivers.safe_off` waits for the board to confirm the coils are off
@@ -94,7 +111,7 @@ class SMADrivers:
     other one is driven, so the two are never on together.
     """
 
-    def __init__(self, firmata: Firmata, *, max_pwm: int = PWM_MAX,
+    def __init__(self, firmata: Firmata, *, max_pwm: int = SAFE_MAX_PWM,
                  pin_a: int = COIL_A_PIN, pin_b: int = COIL_B_PIN):
         self.firmata = firmata
         self.max_pwm = check_pwm(max_pwm, "max PWM")
@@ -145,14 +162,22 @@ class SMADrivers:
             return False
 
 
-class BeamSensor:
-    """The two strain gauges through the ADS1115 (AIN0, AIN1), streamed at 10 Hz frames."""
+def parse_inputs(name: str) -> str:
+    n = str(name).strip().lower()
+    if n not in GAUGE_INPUTS:
+        raise ValueError(f"unknown gauge inputs {name!r}; one of {', '.join(GAUGE_INPUTS)}")
+    return n
 
-    def __init__(self, firmata: Firmata, *, address: int = ADS1115_ADDRESS,
-                 channels=GAUGE_CHANNELS, interval_ms: int = SAMPLING_INTERVAL_MS,
-                 timeout_s: float | None = None):
+
+class BeamSensor:
+    """The two strain gauges through the ADS1115 (`inputs`: see ``GAUGE_INPUTS``), streamed at
+    10 Hz frames."""
+
+    def __init__(self, firmata: Firmata, *, address: int = ADS1115_ADDRESS, inputs: str = "single",
+                 interval_ms: int = SAMPLING_INTERVAL_MS, timeout_s: float | None = None):
         self.adc = ADS1115(firmata, address)
-        self.channels = tuple(channels)
+        self.inputs = parse_inputs(inputs)
+        self.channels, self.pga = GAUGE_INPUTS[self.inputs]
         self.interval_ms = interval_ms
         self.timeout_s = timeout_s
         self._stream: ADS1115Stream | None = None
@@ -162,5 +187,5 @@ class BeamSensor:
         self.adc.ensure_present()
 
     def stream(self) -> ADS1115Stream:
-        return self.adc.stream(self.channels, self.interval_ms, pga=GAUGE_PGA, data_rate=GAUGE_DATA_RATE,
+        return self.adc.stream(self.channels, self.interval_ms, pga=self.pga, data_rate=GAUGE_DATA_RATE,
                                timeout_s=self.timeout_s)

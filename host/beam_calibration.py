@@ -41,7 +41,7 @@ import numpy as np
 from scipy import stats
 
 from host.jsonfile import read_json
-from host.beam import (ADS1115_ADDRESS, ANGLE_LIMIT_DEG, FULL_SCALE_DEG, GAUGE_CHANNELS, GAUGE_PGA,
+from host.beam import (ADS1115_ADDRESS, ANGLE_LIMIT_DEG, FULL_SCALE_DEG, GAUGE_INPUTS,
                        BeamSensor, SMADrivers, check_angle, instruments_of)
 from host.errors import ExperimentError
 from host.firmata import Firmata
@@ -70,8 +70,8 @@ def calibration_sequence(repetitions: int = DEFAULT_REPETITIONS, seed: int = 0,
 class CalibrationPoint:
     order: int               # position in the randomized sequence
     angle_deg: float         # commanded angle (used in the fit)
-    v1: float                # gauge 1 conditioning output, V (AIN0)
-    v2: float                # gauge 2, V (AIN1)
+    v1: float                # gauge 1 conditioning output, V (AIN0, or AIN0 - AIN3 differential)
+    v2: float                # gauge 2, V (AIN1, or AIN1 - AIN3)
     scale_deg: float | None = None   # the angle scale's reading, when an instrument gave one
 
 
@@ -98,6 +98,11 @@ class Calibration:
     @property
     def dof(self) -> int:
         return self.n - 3
+
+    @property
+    def inputs(self) -> str:
+        """How the gauges were read (``host.beam.GAUGE_INPUTS``; files from before: single-ended)."""
+        return self.meta.get("inputs", "single")
 
     @property
     def interval95_pct_fs(self) -> float:
@@ -169,8 +174,10 @@ class Calibration:
         if not all(math.isfinite(v) for v in (*a, s, i95)) or n < 4 or len(xtx) != 3 \
                 or any(len(r) != 3 for r in xtx):
             raise bad("coefficients, residual or covariance out of shape")
-        meta = {k: doc[k] for k in ("channels", "address", "pga_v", "seed", "repetitions", "port",
+        meta = {k: doc[k] for k in ("inputs", "channels", "address", "pga_v", "seed", "repetitions", "port",
                                     "settle_s", "average_s") if k in doc}
+        if meta.get("inputs", "single") not in GAUGE_INPUTS:
+            raise bad(f"unknown gauge inputs {meta['inputs']!r}")
         return cls(*a, s, rmse, i95, n, xtx, points, meta)
 
     @classmethod
@@ -281,14 +288,14 @@ def read_gauges(sensor: BeamSensor, settle_s: float, average_s: float) -> tuple[
 def calibrate(firmata: Firmata, positioner: Positioner | None = None, *,
               repetitions: int = DEFAULT_REPETITIONS, seed: int = 0,
               angles: Sequence[float] = CALIBRATION_ANGLES_DEG, settle_s: float = 0.5,
-              average_s: float = 1.0, address: int = ADS1115_ADDRESS,
+              average_s: float = 1.0, address: int = ADS1115_ADDRESS, inputs: str = "single",
               answers: TextIO | None = None, prompt_to: TextIO | None = None,
               progress: Callable[[str], None] = lambda s: None) -> Calibration:
     """Sect. 4.6 on the bench behind `firmata`; both SMA coils are kept off throughout."""
     order = calibration_sequence(repetitions, seed, angles)
     if not (settle_s >= 0 and average_s > 0 and math.isfinite(settle_s + average_s)):
         raise ValueError("settle time must be ≥ 0 and averaging time > 0 seconds")
-    sensor = BeamSensor(firmata, address=address)
+    sensor = BeamSensor(firmata, address=address, inputs=inputs)
     sensor.ensure_present()
     drivers = SMADrivers(firmata)
     drivers.setup()
@@ -306,8 +313,8 @@ def calibrate(firmata: Firmata, positioner: Positioner | None = None, *,
             positioner.release()
         finally:
             drivers.safe_off()
-    meta = {"channels": {"v1": GAUGE_CHANNELS[0].name, "v2": GAUGE_CHANNELS[1].name},
-            "address": address, "pga_v": GAUGE_PGA.full_scale_v, "seed": seed, "repetitions": repetitions,
+    meta = {"inputs": sensor.inputs, "channels": {"v1": sensor.channels[0].name, "v2": sensor.channels[1].name},
+            "address": address, "pga_v": sensor.pga.full_scale_v, "seed": seed, "repetitions": repetitions,
             "port": firmata.name, "settle_s": settle_s, "average_s": average_s}
     return fit_calibration([p.angle_deg for p in points], [p.v1 for p in points], [p.v2 for p in points],
                            points=points, meta=meta)

@@ -36,7 +36,7 @@ import numpy as np
 
 from host import metrics
 from host.ads1115 import StaleConversion
-from host.beam import (PWM_MAX, BeamSensor, SMADrivers, check_angle, check_pwm,
+from host.beam import (PWM_MAX, SAFE_MAX_PWM, BeamSensor, SMADrivers, check_angle, check_pwm,
                        parse_coil)
 from host.beam_calibration import Calibration
 from host.beam_references import Program, ReferenceSignal, single
@@ -231,14 +231,14 @@ def check_program(program: Program) -> None:
 
 
 def run_closed_loop(firmata: Firmata, calibration: Calibration, program: Program | ReferenceSignal,
-                    gains: Gains, *, max_pwm: int = PWM_MAX, sensor: BeamSensor | None = None,
+                    gains: Gains, *, max_pwm: int = SAFE_MAX_PWM, sensor: BeamSensor | None = None,
                     progress: Callable[[str], None] = lambda s: None) -> Trace:
     """Run `program` (or one signal) under the PID; returns the trace."""
     if isinstance(program, ReferenceSignal):
         program = single(program)
     check_program(program)
     check_pwm(max_pwm, "max PWM")
-    sensor = sensor or BeamSensor(firmata)
+    sensor = sensor or BeamSensor(firmata, inputs=calibration.inputs)
     drivers = SMADrivers(firmata, max_pwm=max_pwm)
     drivers.setup()
     pid = PID(gains, limit=max_pwm)
@@ -271,7 +271,7 @@ def run_closed_loop(firmata: Firmata, calibration: Calibration, program: Program
 
 def run_open_loop(firmata: Firmata, coil: str, pwm: int, duration_s: float, *, ramp: bool = False,
                   calibration: Calibration | None = None, sensor: BeamSensor | None = None,
-                  max_pwm: int = PWM_MAX) -> Trace:
+                  max_pwm: int = SAFE_MAX_PWM) -> Trace:
     """4.9's open-loop tests: `pwm` on one coil for `duration_s` (a step at t = 0), or with `ramp`
     a PWM growing linearly from 0 to `pwm` over `duration_s`, updated at every frame (10 Hz)."""
     coil = parse_coil(coil)
@@ -281,7 +281,7 @@ def run_open_loop(firmata: Firmata, coil: str, pwm: int, duration_s: float, *, r
         raise ValueError(f"PWM {pwm} is above the cap of {max_pwm}")
     if not (duration_s > 0 and math.isfinite(duration_s)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s!r}")
-    sensor = sensor or BeamSensor(firmata)
+    sensor = sensor or BeamSensor(firmata, inputs="single" if calibration is None else calibration.inputs)
     drivers = SMADrivers(firmata, max_pwm=max_pwm)
     drivers.setup()
     trace = Trace()

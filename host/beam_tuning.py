@@ -39,7 +39,7 @@ from urllib.parse import parse_qsl, quote
 import numpy as np
 from scipy import optimize
 
-from host.beam import PWM_MAX
+from host.beam import SAFE_MAX_PWM
 from host.beam_calibration import Calibration
 from host.beam_control import Gains, Trace, check_program, run_closed_loop
 from host.beam_references import OFF_BETWEEN_S, ReferenceSignal, signals_by_name, thesis_program
@@ -225,7 +225,7 @@ def _run_gain_set(job: dict) -> dict:
 
 def tune(port: str, calibration: Calibration, *, grid: Sequence[Gains] | None = None,
          signals: Sequence[ReferenceSignal] | None = None, off_s: float = OFF_BETWEEN_S,
-         jobs: int = 1, seed: int | None = None, max_pwm: int = PWM_MAX,
+         jobs: int = 1, seed: int | None = None, max_pwm: int = SAFE_MAX_PWM,
          timeout_s: float = DEFAULT_REPLY_TIMEOUT_S, board: Firmata | None = None,
          progress: Callable[[str], None] = lambda s: None) -> TuneResult:
     """Sect. 4.8's grid search on the bench at `port` (see the module docstring)."""

@@ -663,13 +663,14 @@ def _check_writable(path: str | None) -> None:
 
 
 def _add_beam_commands(sub, leaf) -> None:
+    from host.beam import GAUGE_INPUTS, SAFE_MAX_PWM
     from host.beam_control import PAPER_GAINS
     from host.beam_references import OFF_BETWEEN_S
 
     beam = sub.add_parser("beam", help="SMA soft-beam commands (seed chapter 4)",
                           description="SMA-driven soft beams (seed chapter 4): strain gauges on an ADS1115 "
-                                      "at 0x48 (AIN0, AIN1), SMA drivers on PWM pins 5 (coil A, +θ) and 6 "
-                                      "(coil B, −θ).")
+                                      "at 0x48 (AIN0, AIN1; or each against the 2.5 V reference on AIN3), SMA "
+                                      "drivers on PWM pins 5 (coil A, +θ) and 6 (coil B, −θ).")
     bsub = beam.add_subparsers(dest="action", metavar="ACTION", required=True, parser_class=_Parser)
 
     def outputs(q, series: bool = True) -> None:
@@ -686,6 +687,10 @@ def _add_beam_commands(sub, leaf) -> None:
                    help="seconds before reading each angle (default 0.5)")
     q.add_argument("--average", type=positive_float, default=1.0, metavar="S",
                    help="seconds of readings averaged per angle (default 1)")
+    q.add_argument("--inputs", choices=sorted(GAUGE_INPUTS), default="single",
+                   help="single: AIN0, AIN1 against GND (default); differential: each against AIN3, where the "
+                        "board's 2.5 V reference is wired (±2.048 V range). The calibration records it; "
+                        "open-loop, pid and tune read the gauges the same way")
     q.set_defaults(func=cmd_beam_calibrate)
 
     q = leaf(bsub, "open-loop", "4.9 open-loop test: a PWM step (or ramp) on one coil, logging the angle")
@@ -694,7 +699,8 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--ramp", action="store_true", help="ramp the PWM from 0 to --pwm over the duration")
     q.add_argument("--duration", type=positive_float, default=90.0, metavar="S", help="seconds (default 90)")
     q.add_argument("--calibration", metavar="FILE", help="calibration (from beam calibrate) to log angles")
-    q.add_argument("--max-pwm", type=pwm_cap_arg, default=255, metavar="N", help="PWM cap (default 255)")
+    q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
+                   help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
     q.add_argument("--band", type=positive_float, metavar="DEG",
                    help="settling band around the final angle (default ±5 %% of it, at least ±1°)")
     outputs(q)
@@ -715,8 +721,8 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--ramp-time", type=positive_float, metavar="S", help="ramp duration (default: --duration)")
     q.add_argument("--duration", type=positive_float, default=90.0, metavar="S", help="seconds (default 90)")
     gains(q)
-    q.add_argument("--max-pwm", type=pwm_cap_arg, default=255, metavar="N",
-                   help="PWM cap for both coils, keeps them from overheating (default 255)")
+    q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
+                   help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
     q.add_argument("--band", type=positive_float, metavar="DEG",
                    help="settling band around the target (default ±5 %% of the step, at least ±1°)")
     outputs(q)
@@ -735,7 +741,8 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--seed", type=int, metavar="N",
                    help="softloop:// only: every gain set runs on a fresh bench with seed N (default: the "
                         "URL's bench, the one the calibration should come from)")
-    q.add_argument("--max-pwm", type=pwm_cap_arg, default=255, metavar="N", help="PWM cap (default 255)")
+    q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
+                   help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
     outputs(q, series=False)
     q.set_defaults(func=cmd_beam_tune)
 
@@ -775,7 +782,7 @@ def cmd_beam_calibrate(args, out: TextIO) -> int:
     _check_writable(args.out)
     with _open_board(args) as board:
         cal = calibrate(board, repetitions=args.repetitions, seed=args.seed, settle_s=args.settle,
-                        average_s=args.average, progress=_progress())
+                        average_s=args.average, inputs=args.inputs, progress=_progress())
         port = board.name
     if args.out:
         cal.save(args.out)
@@ -784,8 +791,9 @@ def cmd_beam_calibrate(args, out: TextIO) -> int:
         return 0
     pm = _pm(out)
     reps = f"{args.repetitions} randomized repetition{'s' if args.repetitions != 1 else ''}"
+    inputs = "V1 = AIN0, V2 = AIN1" if cal.inputs == "single" else "V1 = AIN0 - AIN3, V2 = AIN1 - AIN3"
     out.write(f"eq. 4.1 calibration on {port}: {cal.n} points ({reps} of -60..+60° in 15° steps, "
-              f"seed {args.seed})\n\n")
+              f"seed {args.seed}; {cal.inputs} inputs, {inputs})\n\n")
     out.write(f"theta = {cal.a0:.3f} {cal.a1:+.3f}·V1 {cal.a2:+.3f}·V2   (degrees, volts)\n")
     out.write(f"95 % prediction interval {pm}{cal.interval95_deg:.2f}° ({cal.interval95_pct_fs:.2f} % of the "
               f"120° full scale); residual SD {cal.residual_sd_deg:.2f}°, RMSE {cal.rmse_deg:.2f}°\n")

@@ -43,9 +43,12 @@ How the loads make a state (two modelling choices, stated):
   moment arm vanish at kappa ~ 2 r / l^2 = 3.5 m^-1, so no skin could reach the 4 m^-1 of Fig. 8.13.)
 - Loads from outside the segment (weights of the caps and of the segments above, the segment's own
   distributed weight) bend it by their moment averaged over its length, i.e. about the centroid of its
-  arc, which gives constant curvature the exact tip rotation of a linear beam. The own weight is
-  lumped as a quarter of it at the top for the moment (exact to first order in kappa) and half of it
-  for the axial force.
+  arc, which gives constant curvature the exact tip rotation of a linear beam. For the own weight
+  (mass m along the arc x(u), u = s / l in [0, 1]) the moment at section u is that of the arc above
+  it about x(u); averaged over u it is ``m (int_0^1 x(u) (2u - 1) du) x g`` (the double integral with
+  its order swapped), for any direction of gravity: ``m g l / 6`` across a straight segment, and
+  ``m g kappa l^2 / 12`` along one bent to kappa. The axial force is half the own weight (its
+  average over the length).
 
 Equilibrium is q = q_pred(q). As the seed found (sect. 8.3.8), jumping to q_pred oscillates or
 diverges from the neutral state (the actuator force falls steeply as the segment bends towards it);
@@ -81,7 +84,11 @@ an actuator's force reaches zero (where eq. 8.6 is clipped). A step whose pressu
 ones and whose state has converged (|q_pred - q| below tolerance at an evaluation) costs nothing.
 Against RK4 on the exact loads (tests/plants/test_skin_robot.py, tests/benchmarks/bench_skin_plant.py)
 the curvatures stay within ~0.005 m^-1 and the lengths within ~0.08 mm under pressures sweeping
-0-25 psi in 3 s, within 0.002 m^-1 and 0.01 mm along the host's spiral.
+0-25 psi in 3 s, within 0.002 m^-1 and 0.01 mm along the host's spiral. The largest of these come
+from an evaluation that lands where an actuator's force is at its clip: the forward differences of
+the Jacobian then straddle the kink, and the linearisation is off until the next evaluation (on
+skin-2seg's eight-curve sweep, 0.0024 m^-1 and 0.056 mm for ~50 ms, against 0.0008 and 0.016 mm
+elsewhere).
 
 Buckling (eq. 8.31) is checked against the compressive axial load of each segment and *reported*; the
 plant does not buckle. (A skin's tension follows the surface, which is not an Euler load; the check is
@@ -112,6 +119,8 @@ __all__ = ["SkinRobotParams", "SkinRobot", "preset_params", "build_robot", "PRES
            "Ruler", "TensileFixture"]
 
 PSI_PA = 6894.757293168
+#: quadrature weights of int_0^1 f(u) (2u - 1) du (the own weight's averaged moment, `_gravity`)
+_OWN_WEIGHTS = GL_WEIGHTS * (2.0 * GL_NODES - 1.0)
 
 
 @dataclass(frozen=True)
@@ -730,8 +739,13 @@ class SkinRobot:
         thn = (ks * sig)[..., None] * GL_NODES
         sh = np.sin(0.5 * thn)
         e = np.exp(1j * (phi[..., None] + alpha[..., None] * GL_NODES))
-        cxy = ((iks2[..., None] * sh * sh) * e) @ GL_WEIGHTS  # centroid of the arc, x + i y
-        cz = (np.sin(thn) @ GL_WEIGHTS) / ks + self._caplen
+        arc_xy = (iks2[..., None] * sh * sh) * e                 # the arc at the nodes, x + i y
+        arc_z = np.sin(thn) / ks[..., None]
+        cxy = arc_xy @ GL_WEIGHTS                                # centroid of the arc
+        cz = arc_z @ GL_WEIGHTS + self._caplen
+        # the own weight's moment averaged over the length, per unit mass (module docstring)
+        own_xy = arc_xy @ _OWN_WEIGHTS
+        own_z = arc_z @ _OWN_WEIGHTS
         cT, sT = np.cos(Th), np.sin(Th)
         sh = np.sin(0.5 * Th)
         A = iks2 * sh * sh
@@ -764,7 +778,8 @@ class SkinRobot:
         mc, me = self._mcap[:, None], self._mel[:, None]
         first = mc * (bot + top) + me * cen  # first moment of each segment's caps and elastomer
         above = np.cumsum(first[:, ::-1], axis=1)[:, ::-1] - first
-        r = above + mc * top - cen * self._m_above[:, None] + (tip - cen) * (me / 4.0)
+        own = np.stack((own_xy.real, own_xy.imag, own_z), axis=-1)
+        r = above + mc * top - cen * self._m_above[:, None] + own * me
         out = np.empty((B, S, 4))
         out[..., :3] = ((r @ self._g_cross)[..., None, :] @ ax)[..., 0, :]  # r x g along the top axes
         out[..., 3] = (ax[..., :, 2] @ self._gvec) * (self._m_above + self._mel / 2.0)

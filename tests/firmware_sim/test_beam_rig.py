@@ -51,8 +51,11 @@ def test_converter_inputs_are_the_conditioned_gauges():
     r_left, r_right = link.beam.gauge_resistances_ohm()
     assert v[0] == pytest.approx(link.conditioners[0].output_v(r_left))
     assert v[1] == pytest.approx(link.conditioners[1].output_v(r_right))
-    assert v[2] == v[3] == 0.0                                   # unwired inputs are grounded
+    assert v[2] == 0.0                                           # an unwired input is grounded
+    assert v[3] == link.conditioners[0].params.reference_v == 2.5   # AIN3: the board's reference
     assert r_left != r_right                                     # bent: one stretched, one relaxed
+    unwired = build_rig("sma-prismatic", {"reference_ain": "-1"})
+    assert unwired.beam_links["prismatic"].ain_v(0)[3] == 0.0
 
 
 def test_past_instants_are_interpolated_from_the_history():
@@ -123,6 +126,10 @@ def test_same_seed_same_readings():
     ("beam.right_pin", "5", "pin 5 drives both"),
     ("beam.right_ain", "0", "AIN0 is wired twice"),
     ("beam.left_ain", "4", "must be an ADS1115 input 0..3"),
+    ("beam.reference_ain", "1", "AIN1 is wired twice"),
+    ("beam.reference_ain", "7", "reference_ain must be an ADS1115 input 0..3 (or -1: not wired)"),
+    ("beam.overheat_c", "-400", "overheat_c must lie between the 22 °C room and the 390 °C"),
+    ("beam.overheat_c", "500", "overheat_c must lie between"),
     ("ads1115.vdd_v", "9", "within the ADS1115's 2.0..5.5 V"),
 ])
 def test_bad_beam_wiring_is_one_line_with_file_and_line(key, value, message):

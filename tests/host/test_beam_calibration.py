@@ -143,6 +143,43 @@ def test_read_gauges_averages_both_inputs(bench):
     assert bench.sketch.queryIndex == -1                          # the stream was stopped
 
 
+@pytest.fixture
+def fresh():
+    b = open_bench()
+    yield b
+    b.close()
+
+
+def test_differential_inputs_read_each_gauge_against_the_reference(fresh, tmp_path):
+    """`inputs="differential"`: AIN0 - AIN3 and AIN1 - AIN3 on the ±2.048 V range, AIN3 being the
+    board's 2.5 V reference; a calibration made so records it, and the PID reads the same way."""
+    bench = fresh                         # (a bench of its own: the PID leaves the coils warm)
+    hold(bench, 30.0)
+    sensor = BeamSensor(bench.board, inputs="differential")
+    v1, v2 = read_gauges(sensor, settle_s=0.2, average_s=1.0)
+    a = bench.ain_v()
+    assert (v1, v2) == pytest.approx((a[0] - a[3], a[1] - a[3]), abs=4 * LSB / 2)
+    bench.jig.release()
+    cal = calibrate(bench.board, repetitions=1, seed=3, inputs="differential")
+    assert cal.inputs == "differential" and cal.meta["channels"] == {"v1": "AIN0_AIN3", "v2": "AIN1_AIN3"}
+    assert cal.meta["pga_v"] == 2.048 and cal.interval95_deg < 11.0
+    assert all(0.3 < p.v1 < 1.5 and 0.3 < p.v2 < 1.5 for p in cal.points)     # the gauge drops alone
+    cal.save(tmp_path / "d.json")
+    again = Calibration.load(tmp_path / "d.json")
+    assert again.inputs == "differential"
+    from host.beam_control import PAPER_GAINS, run_closed_loop
+    from host.beam_references import step
+    trace = run_closed_loop(bench.board, again, step(20.0, 8.0), PAPER_GAINS["prismatic"])
+    assert trace.angle_deg[-1] == pytest.approx(20.0, abs=2.0)
+    assert bench.link.beam.angle_rad == pytest.approx(math.radians(20.0), abs=math.radians(3.0))
+    doc = again.as_dict()
+    doc["inputs"] = "quadrature"
+    with pytest.raises(ValueError, match="unknown gauge inputs 'quadrature'"):
+        Calibration.from_dict(doc)
+    with pytest.raises(ValueError, match="unknown gauge inputs"):
+        BeamSensor(bench.board, inputs="diff")
+
+
 def test_calibrate_with_the_jig(bench):
     energy = bench.link.energy_j
     cal = calibrate(bench.board, repetitions=3, seed=7)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from bus.clock import MS, S
-from host.beam import SMADrivers, check_angle
+from host.beam import SAFE_MAX_PWM, SMADrivers, check_angle
 from host.beam_calibration import calibrate
 from host.beam_control import (PAPER_GAINS, PID, ControlStopped, Gains, open_loop_report, run_closed_loop,
                                run_open_loop, split_command, step_report)
@@ -58,7 +58,7 @@ def never_both(pwm_log) -> bool:
     return True
 
 
-def replay_pid(trace, gains: Gains, limit: int = 255) -> list[float]:
+def replay_pid(trace, gains: Gains, limit: int = SAFE_MAX_PWM) -> list[float]:
     """The controller outputs the documented PID gives for the trace's errors and frame times."""
     pid, out, prev = PID(gains, limit=limit), [], None
     for t, phase, ref, angle in zip(trace.t_s, trace.phase, trace.reference_deg, trace.angle_deg):
@@ -222,7 +222,7 @@ def test_off_phases_switch_the_coils_off_and_reset_the_pid(bench, cal):
     assert all(math.isnan(trace.reference_deg[i]) and math.isnan(trace.u[i]) for i in range(off0, off1))
     for _, i, _ in (phases[0], phases[2]):             # a fresh PID: no integral, no derivative kick
         e = trace.reference_deg[i] - trace.angle_deg[i]
-        assert trace.u[i] == pytest.approx(max(-255.0, min(255.0, GAINS.kp * e)))
+        assert trace.u[i] == pytest.approx(max(-SAFE_MAX_PWM, min(SAFE_MAX_PWM, GAINS.kp * e)))
     assert never_both(bench.pwm) and bench.pin_value(5) == bench.pin_value(6) == 0
 
 

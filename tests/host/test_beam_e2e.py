@@ -105,6 +105,21 @@ def test_calibrate(capsys, calibration_file):
     assert doc["n"] == 9 and doc["interval95_deg"] < 11.0 and doc["file"] is None
     code, out, err = run(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1")
     assert code == 0 and "95 % prediction interval" in out and "theta =" in out
+    assert "single inputs, V1 = AIN0, V2 = AIN1" in out
+
+
+def test_differential_inputs_from_calibrate_to_pid(capsys, tmp_path):
+    path = tmp_path / "diff.json"
+    doc = run_json(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1", "--inputs", "differential",
+                   "--out", str(path))
+    assert doc["inputs"] == "differential" and doc["channels"] == {"v1": "AIN0_AIN3", "v2": "AIN1_AIN3"}
+    assert doc["interval95_deg"] < 11.0
+    doc = run_json(capsys, "--port", PORT, "beam", "pid", "--calibration", str(path), "--step", "30",
+                   "--duration", "12", "--band", "3")
+    step = doc["step"]
+    assert step["settling_time_s"] is not None and abs(step["steady_state_error_deg"]) < 1.5, step
+    code, out, err = run(capsys, "--port", PORT, "beam", "calibrate", "--inputs", "quadrature")
+    assert code == 2 and "invalid choice: 'quadrature'" in err
 
 
 # ---- closed loop

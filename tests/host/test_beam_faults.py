@@ -5,6 +5,7 @@ host does not cap the current (seen in the rig's trace), which the host's PWM ca
 import pytest
 
 from bus.clock import S
+from host.beam import SAFE_MAX_PWM
 from host.beam_calibration import calibrate
 from host.beam_control import PAPER_GAINS, ControlStopped, run_closed_loop
 from host.beam_references import step
@@ -33,16 +34,23 @@ def test_converter_lost_mid_run_stops_both_coils_and_says_so(bench):
 
 
 def test_an_uncapped_coil_overheats_visibly_and_the_cap_prevents_it():
-    """A target beyond the beam's reach keeps the PID saturated: uncapped, the coil passes the
-    rig's 110 °C limit and the rig's trace says so; capped at PWM 20 (0.4 A) it never does."""
-    def overheat_records(max_pwm):
+    """A target beyond the beam's reach keeps the PID saturated. Uncapped (PWM 255: the driver's
+    700 mA), the coil passes the rig's 150 °C limit and the rig's trace says so; under
+    the host's default cap (SAFE_MAX_PWM: 0.645 A) it never does, and the beam still bends as far
+    as that current takes it (sect. 4.8's open-loop 0.6 A reaches ~43°)."""
+    def run(max_pwm=None):
         records = []
-        with Firmata.open("softloop://sma-prismatic?prismatic.overheat_c=110", timeout_s=10) as board:
+        with Firmata.open("softloop://sma-prismatic", timeout_s=10) as board:
             cal = calibrate(board)
             board.port.rig.beam_links["prismatic"].trace = records.append   # what --trace writes
-            run_closed_loop(board, cal, step(55.0, 40.0), PAPER_GAINS["prismatic"], max_pwm=max_pwm)
-        return [r for r in records if r.get("kind") == "overheat"]
+            kw = {} if max_pwm is None else {"max_pwm": max_pwm}
+            trace = run_closed_loop(board, cal, step(58.0, 40.0), PAPER_GAINS["prismatic"], **kw)
+            temps = board.port.rig.beam_links["prismatic"].beam.coil_temperatures_k()
+        return [r for r in records if r.get("kind") == "overheat"], trace, temps
 
-    hot = overheat_records(255)
-    assert hot and hot[0]["coil"] == "left" and hot[0]["temperature_k"] > 110 + 273.15
-    assert overheat_records(20) == []
+    hot, _, _ = run(255)
+    assert hot and hot[0]["coil"] == "left" and hot[0]["temperature_k"] > 150 + 273.15
+    cool, trace, temps = run()
+    assert cool == []
+    assert max(trace.angle_deg) > 40.0 and max(trace.pwm_a) == SAFE_MAX_PWM
+    assert 130 + 273.15 < max(temps) < 150 + 273.15        # held near its steady ~143 °C, not above

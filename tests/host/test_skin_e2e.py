@@ -150,7 +150,9 @@ def test_combined_settles_faster_than_feedback_on_smooth_sil(smooth_runs):
 
 @pytest.mark.xfail(strict=True, reason=(
     "measured 2026-12-15 on softloop://skin-1seg?material=smoothsil935, 0.8 1/m step at phi = 0 for 10 s: learned "
-    "feedforward 0.118 (camera 0.174) 1/m, feedback 0.204 (camera 0.280), settling 0.3 s and 2.4 s. Feedforward's "
+    "feedforward 0.108 (camera 0.161) 1/m, feedback 0.204 (camera 0.281), settling 0.3 s and 2.4 s (the figures "
+    "after this sentence were measured before the own weight's moment was averaged exactly, at 0.118 against "
+    "0.204). Feedforward's "
     "error is the learned stiffness's dependence on the state: the 12 point estimates are 86-93 kN mm^2 at 15 psi, "
     "102-114 at 18.5 and 121-132 at 22 (eq. 7.3 at eq. 7.6's length takes the force at a length longer than the "
     "actuator's by the interface's stretch T / k_int and its larger arm, times a McKibben slope that grows with "

@@ -60,6 +60,27 @@ def test_one_learning_point_by_hand():
     assert point_from_states(4, 20.0, [None], [st], [0.09], cal).pressure_psi == 20.0
 
 
+def test_a_trusted_sensor_under_the_actuator_gives_the_length():
+    """7.3.2: l_a,i = l_s,i, the length of the sensor under the actuator, where the estimator used it
+    (a sensor shortened by less than the estimator's slack margin, 1 mm, stays in: a small bend)."""
+    cal = calibration()
+    est = Estimator((0.1,) * 4, R, offset=0.0)
+    # κx = 0.4 m⁻¹: sensor 2 at 100 (1 + 0.4 · 0.0175) = 100.7 mm, sensor 4 at 99.3 mm, both used
+    st = est.estimate([0.1, 0.1007, 0.1, 0.0993])
+    assert 4 not in st.excluded and 4 in st.used["x"] and st.kx == pytest.approx(0.4)
+    p = point_from_states(4, 20.0, [20.0], [st], [0.0993], cal)
+    assert p.length_from == "sensor" and p.length_m == pytest.approx(0.0993)
+    # a length-dependent fit sees that length: F = 0.2 p + 0.01 l[mm]
+    cal = calibration((0.0, 0.2, 0.01, 0.0, 0.0))
+    p = point_from_states(4, 20.0, [20.0], [st], [0.0993], cal)
+    assert p.force_n == pytest.approx(4.0 + 0.993)
+    assert p.kb_n_m2 == pytest.approx(R * 4.993 / 0.4)
+    # the sensor trusted in too few of the frames: eq. 7.6 instead
+    slack = est.estimate([0.1, 0.107, 0.1, 0.09])
+    assert point_from_states(4, 20.0, [20.0], [st, slack, slack, slack], [0.0993, 0.09, 0.09, 0.09],
+                             cal).length_from == "eq. 7.6"
+
+
 def test_twelve_points_averaged():
     cal = calibration()
     est = Estimator((0.1,) * 4, R, offset=0.0)
