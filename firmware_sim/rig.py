@@ -13,7 +13,10 @@ converter inputs of its gauges; `reference_ain`: the input wired to the conditio
 built-in beam rigs wire it to AIN3, the one input every differential pair with AIN0 or AIN1 may
 share); `overheat_c`: the coil temperature reported as overheating, above the 22 °C room and below
 the 390 °C the coils were shape-set at) for the SMA beams of seed chapter 4; `[[skin_robot]]` (`name`, `preset`: `skin-1seg`, `skin-2seg` or
-`skin-twist`; `material`: the segment elastomer of `skin-1seg`), `[[capsensor]]` (`name`,
+`skin-twist`; `material`: the segment elastomer of `skin-1seg`; `radius_mm`: the segments' radius,
+0 for the preset's 17.5 mm or 15 mm; `actuator_model`: `polynomial`, eq. 8.6 with Tables C.2-C.3, or
+`chou-hannaford`, eq. 8.5; `sensors`: `ch7`, the chapter-7 80 mm sensors riding on the McKibbens,
+or `ch8`, appendix C.3.4's 90/60 mm ones, on the parallel skins), `[[capsensor]]` (`name`,
 `address`, `robot`, `sensor`: the robot's sensor index) and, on `[[actuator]]`, `robot` and
 `robot_actuator` (the robot's actuator whose length the chamber takes) for the robotic skins of
 seed chapters 6-8.
@@ -63,7 +66,7 @@ from plants.pneumatics import ChannelParams, PneumaticPlant
 from plants.segment import MATERIALS
 from plants.skin import skin_mckibben_params
 from plants.skin_instruments import Camera, Ruler
-from plants.skin_robot import SKIN_PRESETS, build_robot
+from plants.skin_robot import ACTUATOR_MODELS, SENSOR_SETS, SKIN_PRESETS, build_robot
 
 RIG_DIR = Path(__file__).with_name("rigs")
 #: the coils' room temperature (plants/sma.py), the floor of a beam's `overheat_c`
@@ -97,7 +100,8 @@ DEVICES = {
              "reference_ain": (int, -1), "overheat_c": (float, 150.0)},
     # seed ch. 7-8: the skins' segments and their capacitive sensor boards
     # `material`: the segment of skin-1seg (default dragonskin10); the other presets fix theirs
-    "skin_robot": {"name": (str, None), "preset": (str, None), "material": (str, "")},
+    "skin_robot": {"name": (str, None), "preset": (str, None), "material": (str, ""), "radius_mm": (float, 0.0),
+                   "actuator_model": (str, "polynomial"), "sensors": (str, "")},
     "capsensor": {"name": (str, None), "address": (int, None), "robot": (str, None), "sensor": (int, None)},
 }
 
@@ -347,6 +351,16 @@ def _check(cfg: dict, loc: _Locator) -> None:
         if r["material"] and r["material"] not in MATERIALS:
             raise loc.error(f"unknown segment material {r['material']!r} (known: {', '.join(MATERIALS)})",
                             "skin_robot", i, "material")
+        if r["radius_mm"] and not 5.0 <= r["radius_mm"] <= 50.0:
+            raise loc.error(f"radius_mm must be 5..50 mm (0: the preset's), got {r['radius_mm']:g}",
+                            "skin_robot", i, "radius_mm")
+        if r["actuator_model"] not in ACTUATOR_MODELS:
+            raise loc.error(f"unknown actuator model {r['actuator_model']!r} (known: {', '.join(ACTUATOR_MODELS)})",
+                            "skin_robot", i, "actuator_model")
+        if r["sensors"] and (r["preset"] == "skin-twist" or r["sensors"] not in SENSOR_SETS):
+            what = ("skin-twist carries its own sensors: drop sensors" if r["preset"] == "skin-twist"
+                    else f"unknown sensor set {r['sensors']!r} (known: {', '.join(SENSOR_SETS)})")
+            raise loc.error(what, "skin_robot", i, "sensors")
     for i, a in enumerate(cfg["actuator"]):
         if a["robot"] and a["robot"] not in robots:
             raise loc.error(f"actuator {a['name']!r} belongs to unknown skin robot {a['robot']!r}",
@@ -466,6 +480,8 @@ class Rig:
                    "overheat_c": b["overheat_c"]} for b in cfg["beam"]),
                 *({"name": r["name"], "kind": "skin-robot", "preset": r["preset"],
                    "segments": [seg.material.name for seg in self.skin_robots[r["name"]].params.segments],
+                   "radius_mm": [round(seg.radius_m * 1e3, 3) for seg in self.skin_robots[r["name"]].params.segments],
+                   "actuator_model": r["actuator_model"],
                    "actuators": list(self.skin_robots[r["name"]].actuator_names),
                    "sensors": list(self.skin_robots[r["name"]].sensor_names)} for r in cfg["skin_robot"]),
                 *({"name": c["name"], "kind": "capacitive-board", "address": c["address"],
@@ -520,8 +536,10 @@ def _build_skins(rig: Rig, cfg: dict, path: Path, trace: Callable[[dict], None] 
         return f"{path}:{cfg[kind][i]['_line']}"
 
     for r in cfg["skin_robot"]:
-        materials = {"material": r["material"]} if r["material"] else {}
-        robot = build_robot(r["preset"], rng=device_rng(seed, r["name"]), **materials)
+        chosen = {"material": r["material"], "sensors": r["sensors"] or None,
+                  "radius_m": r["radius_mm"] / 1e3 if r["radius_mm"] else None}
+        robot = build_robot(r["preset"], rng=device_rng(seed, r["name"]), actuator_model=r["actuator_model"],
+                            **{k: v for k, v in chosen.items() if v})
         wired: dict[int, tuple[int, dict]] = {}
         for i, a in enumerate(cfg["actuator"]):
             if a["robot"] != r["name"]:

@@ -901,8 +901,8 @@ def cmd_beam_pid(args, out: TextIO) -> int:
         pre = "" if kind == "step" else "after the ramp: "
         rows += [[f"{pre}settling time (s)", _fmt(rep.settling_time_s, 2)],
                  [f"{pre}overshoot (%)", _fmt(rep.overshoot_pct, 1)],
-                 [f"{pre}steady-state error (°)", _fmt(rep.steady_state_error_deg, 2, True)]]
-    rows += [["tracking error, mean (°)", _fmt(track["mean"], 2, True)],
+                 [f"{pre}steady-state error (target - angle, °)", _fmt(rep.steady_state_error_deg, 2, True)]]
+    rows += [["tracking error (angle - reference), mean (°)", _fmt(track["mean"], 2, True)],
              ["tracking error, RMS (°)", _fmt(track["rms"], 2)],
              ["mean PWM coil A / B", f"{_fmt(doc['mean_pwm_a'], 1)} / {_fmt(doc['mean_pwm_b'], 1)}"]]
     _table(["quantity", "value"], rows, out, align="lr")

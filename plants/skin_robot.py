@@ -115,8 +115,8 @@ from .skin import (GL_NODES, GL_WEIGHTS, INTERFACE_STIFFNESS_N_M, TABLE_C1, TABL
                    balance_circumferential, balance_fast, balance_interfaces, curve_geometry, ogden_terms, parallel_skin,
                    sensor_force_fast, sensor_table, skin_mckibben_params, twisting_skin)
 
-__all__ = ["SkinRobotParams", "SkinRobot", "preset_params", "build_robot", "PRESETS", "SKIN_PRESETS", "Camera",
-           "Ruler", "TensileFixture"]
+__all__ = ["SkinRobotParams", "SkinRobot", "preset_params", "build_robot", "ACTUATOR_MODELS", "PRESETS",
+           "SENSOR_SETS", "SKIN_PRESETS", "Camera", "Ruler", "TensileFixture"]
 
 PSI_PA = 6894.757293168
 #: quadrature weights of int_0^1 f(u) (2u - 1) du (the own weight's averaged moment, `_gravity`)
@@ -956,6 +956,12 @@ def _ch7_sensor(length_m=0.080, max_m=0.120) -> SensorParams:
 def _ch8_sensor(length_m) -> SensorParams:
     """Chapter-8 sensors: 90 mm (pulled to 125 mm) or 60 mm (to 87.5 mm), appendix C.3.4."""
     return SensorParams(initial_length_m=length_m, max_prestretch_length_m=0.125 if length_m > 0.075 else 0.0875)
+
+
+#: the actuator force laws a preset may use: eq. 8.6 (Tables C.2-C.3) or eq. 8.5
+ACTUATOR_MODELS = ("polynomial", "chou-hannaford")
+#: the vertical/circumferential sensor sets of the parallel skins (``preset_params``)
+SENSOR_SETS = ("ch7", "ch8")
 
 
 def _actuators(skin: str, model: str, rest: float):

@@ -238,3 +238,28 @@ def test_buckling_is_logged_once_per_episode_and_traced(caplog):
     assert len(hits) == 2 and {r["segment"] for r in hits} == {1}
     assert all(r["load_n"] > r["limit_n"] for r in hits) and hits[1]["t_ns"] > hits[0]["t_ns"] + 4 * S
     assert caplog.text.count("exceeds the Timoshenko buckling force") == 2
+
+
+def test_rig_chooses_radius_actuator_law_and_sensors():
+    """`radius_mm`, `actuator_model` (eq. 8.6 polynomial or eq. 8.5 Chou-Hannaford) and `sensors`
+    (ch7 / ch8) reach the plant, also as overrides of a built-in rig; bad values are one line."""
+    from plants.skin import ChouHannafordActuator, PolynomialActuator
+    rig = build_rig("skin-1seg", {"radius_mm": "20", "actuator_model": "chou-hannaford", "sensors": "ch8"})
+    robot = rig.skin_robots["robot"]
+    assert robot.params.segments[0].radius_m == pytest.approx(0.020)
+    assert all(isinstance(i.actuator, ChouHannafordActuator) for i in robot.params.skins[0].interfaces)
+    assert robot.params.skins[0].interfaces[0].sensor.initial_length_m == pytest.approx(0.090)    # ch8: 90 mm
+    [desc] = [d for d in rig.describe()["devices"] if d["kind"] == "skin-robot"]
+    assert desc["radius_mm"] == [20.0] and desc["actuator_model"] == "chou-hannaford"
+    plain = build_rig("skin-1seg").skin_robots["robot"]
+    assert plain.params.segments[0].radius_m == pytest.approx(0.0175)
+    assert all(isinstance(i.actuator, PolynomialActuator) for i in plain.params.skins[0].interfaces)
+    assert plain.params.skins[0].interfaces[0].sensor.initial_length_m == pytest.approx(0.080)    # ch7
+    for key, value, msg in (("radius_mm", "200", "radius_mm must be 5..50 mm"),
+                            ("actuator_model", "hydraulic", "unknown actuator model 'hydraulic'"),
+                            ("sensors", "ch9", "unknown sensor set 'ch9'")):
+        with pytest.raises(RigError) as e:
+            build_rig("skin-1seg", {key: value})
+        assert msg in str(e.value) and "skin-1seg.toml:" in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(RigError, match="skin-twist carries its own sensors"):
+        build_rig("skin-twist", {"sensors": "ch7"})
