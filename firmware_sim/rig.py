@@ -172,7 +172,7 @@ def _parse_override(text: str, kind: type, what: str) -> Any:
         if kind is float:
             return float(text)
     except ValueError:
-        raise RigError(f"--set {what}: {text!r} is not a {kind.__name__}") from None
+        raise RigError(f"override {what}: {text!r} is not a {kind.__name__}") from None
     return text
 
 
@@ -239,7 +239,8 @@ def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | 
         _check(cfg, loc)
     except RigError as e:
         if overrides:
-            raise RigError(f"{e} (after --set {', '.join(f'{k}={v}' for k, v in overrides.items())})") from None
+            raise RigError(f"{e} (with the override{'s' if len(overrides) > 1 else ''} "
+                           f"{', '.join(f'{k}={v}' for k, v in overrides.items())})") from None
         raise
     return path, cfg
 
@@ -270,20 +271,20 @@ def _apply_overrides(cfg: dict, overrides: dict[str, str]) -> None:
             if len(owners) != 1:
                 hint = (f"it is a field of {' and '.join(owners)}: say which" if owners else
                         "name a parameter as TABLE.FIELD, KIND.FIELD or DEVICE.FIELD")
-                raise RigError(f"--set {key}: {hint}")
+                raise RigError(f"override {key}: {hint}")
             head, fname = owners[0], key
         if head in TABLES:
             if fname not in TABLES[head]:
-                raise RigError(f"--set {key}: [{head}] has no field {fname!r}")
+                raise RigError(f"override {key}: [{head}] has no field {fname!r}")
             cfg[head][fname] = _parse_override(text, TABLES[head][fname][0], key)
             continue
         targets = cfg[head] if head in DEVICES else [d for k in DEVICES for d in cfg[k] if d["name"] == head]
         if not targets:
-            raise RigError(f"--set {key}: no table, device kind or device named {head!r} in this rig")
+            raise RigError(f"override {key}: no table, device kind or device named {head!r} in this rig")
         for dev in targets:
             kind_name = head if head in DEVICES else next(k for k in DEVICES if dev in cfg[k])
             if fname not in DEVICES[kind_name] or fname == "name":
-                raise RigError(f"--set {key}: a {kind_name} has no settable field {fname!r}")
+                raise RigError(f"override {key}: a {kind_name} has no settable field {fname!r}")
             dev[fname] = _parse_override(text, DEVICES[kind_name][fname][0], key)
 
 

@@ -216,7 +216,7 @@ class Estimator:
                 for i in chosen:
                     excluded.pop(i, None)
             else:
-                names = " and ".join(f"vertical sensor {i}" for i in (plus, minus))
+                names = " nor ".join(f"vertical sensor {i}" for i in (plus, minus))
                 raise EstimationError(f"κ{axis} cannot be estimated: neither {names} has a usable reading "
                                       f"({'; '.join(str(i) + ': ' + excluded.get(i, '?') for i in (plus, minus))})")
             est = []

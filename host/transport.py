@@ -80,6 +80,8 @@ def _open_failure_message(port: str, exc: BaseException) -> str:
         return f"cannot open {port}: permission denied (or the port is in use)"
     if code == errno.ENXIO or code == errno.ENODEV:
         return f"cannot open {port}: no device behind this port"
+    if text.startswith(f"{port}: "):
+        text = text[len(port) + 2:]   # a backend that names the port itself (softloop://'s rig errors)
     return f"cannot open {port}: {text or type(exc).__name__}"
 
 

@@ -880,7 +880,8 @@ class SkinRobot:
         s = self._sensors[sensor]
         if not (0.0 < length_m <= 1.8 * s.params.initial_length_m):
             raise ValueError(f"{self.sensor_names[sensor]}: cannot hold a {s.params.initial_length_m * 1e3:.0f} mm "
-                             f"sensor at {length_m * 1e3:.1f} mm")
+                             f"sensor at {length_m * 1e3:.1f} mm (at most 1.8 x its length, "
+                             f"{1.8 * s.params.initial_length_m * 1e3:.0f} mm: is the sweep meant for other sensors?)")
 
     def loose_sensor_capacitance_f(self, sensor: int, length_m: float) -> float:
         """Capacitance of a sensor held loose at a length (the Instron of sect. 7.3.1 / C.3.4); a stretch

@@ -199,6 +199,26 @@ def test_spiral_saturates_under_feedforward(dragon):
     res = track(dragon.board, dragon.skins, spiral(20.0, 4.0), "feedforward")      # 8.5.2's spiral
     rep = res.report()[0]
     assert rep["clamped_s"], rep
+    # Fig. 8.13: the curvature follows the spiral until the pressures reach their limit, then stays
+    # near the largest one actuator at 25 psi gives while the reference grows on
+    import numpy as np
+    tr = res.segments[0]
+    kappa = np.hypot(tr.array("kx"), tr.array("ky"))
+    kd = np.hypot(tr.array("kxd"), tr.array("kyd"))
+    sat = np.asarray(tr.saturated, bool).any(axis=1)
+    free = ~sat & (kd > 0.5)
+    print(f"spiral: error {np.mean(np.abs(kd - kappa)[free]):.2f} 1/m unclamped, "
+          f"{np.mean((kd - kappa)[sat]):.2f} behind when clamped; |kappa| {kappa[sat].min():.2f}-{kappa[sat].max():.2f}")
+    q = len(sat) // 4
+    print(f"clamped in the last quarter: {sat[-q:].mean():.0%}; kd {kd[-q]:.2f}-{kd[-1]:.2f}, "
+          f"kappa {kappa[-q:][sat[-q:]].min():.2f}-{kappa[-q:][sat[-q:]].max():.2f}")
+    assert not sat[:q].any() and sat[-q:].mean() > 0.6      # reachable at first, mostly out of reach at the end
+    assert np.mean((kd - kappa)[sat]) > 3 * np.mean(np.abs(kd - kappa)[free])
+    # a plateau (whose height depends on the direction: two actuators pull on the diagonals), not the
+    # growing reference: the curvature hardly rises with the reference over the last quarter
+    slope = np.polyfit(kd[-q:][sat[-q:]], kappa[-q:][sat[-q:]], 1)[0]
+    print(f"d kappa / d kappa_d over the last quarter: {slope:.2f}")
+    assert slope < 0.3
 
 
 def _board_target(rig, address):

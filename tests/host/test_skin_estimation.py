@@ -69,7 +69,7 @@ def test_missing_and_out_of_range_sensors():
     # an out-of-range length is not used
     s = est.estimate([0.1, 0.1035, 0.1, 0.070])
     assert s.used["x"] == (2,) and "calibrated range" in s.excluded[4]
-    with pytest.raises(EstimationError, match="neither vertical sensor 2 and vertical sensor 4"):
+    with pytest.raises(EstimationError, match="neither vertical sensor 2 nor vertical sensor 4"):
         est.estimate([0.1, None, 0.1, None])
 
 

@@ -512,3 +512,28 @@ def test_eqs_8_22_to_8_24_weights_transferred_down_the_stack_by_hand():
     (md0, mb0, mt0, ft0), _ = _gravity_loads(along, [kappa, 0.0])
     assert (md0, mb0, mt0) == pytest.approx((moment @ d, moment[1], moment @ t), rel=1e-7, abs=1e-12)
     assert ft0 == pytest.approx(g * t[2] * (mc0 + 2 * mc1 + me1 + me0 / 2), rel=1e-9)
+
+
+def test_eq_8_3c_the_substrate_pulls_back_a_stretched_segment_by_hand():
+    """Eq. 8.3c: F_subs . e3 = -k3 Delta_3, the spandex's axial spring (Table C.1, parallel 1: k3) once
+    the segment is longer than the substrate's natural length (and nothing while shorter: fabric does
+    not push). Through eq. 8.19 the predicted lambda moves by -k3 Delta_3 / (E A)."""
+    from dataclasses import replace
+    from plants.skin import TABLE_C1
+    from plants.skin_robot import SkinRobot
+    p = replace(preset_params("skin-1seg"), gravity_direction=(0.0, 0.0, 0.0))
+    skin = p.skins[0]
+    k3 = skin.substrate.k3_n_m
+    assert k3 == TABLE_C1["parallel1"][1]
+    def robot(**substrate):
+        sk = replace(skin, substrate=replace(skin.substrate, **substrate))
+        return SkinRobot(replace(p, skins=(sk,)), rng=np.random.default_rng(1))
+    none = robot(k3_n_m=0.0)                                  # the baseline: no axial spring
+    seg = p.segments[0]
+    for natural, r in ((seg.length_m, robot()), (0.095, robot(natural_axial_length_m=0.095))):
+        for lam in (1.0, 1.02, 0.94):
+            q = np.array([[0.3, -0.2, lam, 0.0]])                 # (segments, state)
+            dq = (r._evaluate(q)["q_pred"] - none._evaluate(q)["q_pred"]).ravel()
+            delta3 = max(0.0, lam * seg.length_m - natural)
+            assert dq[2] == pytest.approx(-k3 * delta3 / seg.axial_stiffness_n, rel=1e-6, abs=1e-12), (natural, lam)
+            assert np.abs(dq[[0, 1, 3]]).max() < 1e-7          # (within the interface balance's tolerance)
