@@ -237,12 +237,12 @@ arithmetic, ~5-6 us per step while anything moves or the jig holds the beam. A b
 coils unpowered and fully martensitic is *quiet*: its forces cannot change, so a step only lets the
 coils cool and defers the creep (which cannot unstick it): ~1 us.
 
-With the defaults (dt = 10 ms, from cold): one coil at ``OPEN_LOOP_STEP_CURRENT_A`` (0.588 A) settles
-the prismatic / non-prismatic / non-homogeneous beams at 43.0 / 51.0 / 52.7 deg in 17.7 / 15.0 / 14.4 s
+With the defaults (dt = 10 ms, from cold): one coil at ``OPEN_LOOP_STEP_CURRENT_A`` (0.605 A) settles
+the prismatic / non-prismatic / non-homogeneous beams at 43.0 / 51.0 / 52.7 deg in 14.1 / 12.4 / 11.9 s
 (2 % band; seed sect. 4.8: open-loop settling 7.5-42.3 s); a ramp to that current over 90 s shows no
-motion for 78 s (until 0.51 A) and then goes from 10 to 90 % of its final angle in 10.5-13 s (the
-activation threshold of sect. 4.8); 0.7 A bends them 30 deg in 5.7 / 5.0 / 4.8 s and on to 42 / 50 /
-52 deg. The coils' de-twinning plateau (``plants.sma``) makes the cold antagonist pull ~0.12-0.16 N
+motion for 76 s (until 0.51 A) and then goes from 10 to 90 % of its final angle in 10-12 s (the
+activation threshold of sect. 4.8); 0.7 A bends them 30 deg in 5.7 / 5.0 / 4.8 s and, 10 s in, to
+42 / 50 / 52 deg. The coils' de-twinning plateau (``plants.sma``) makes the cold antagonist pull ~0.12-0.16 N
 instead of stiffening elastically, and it keeps the stretch: after a pull one way and cooling, a beam
 rests 5-7 deg to that side until the other coil pulls.
 
@@ -254,8 +254,9 @@ Drive (for the wiring layer, not modelled here): the coil drivers hold a shunt v
 low-passed PWM output (0-5 V), saturating near 700 mA (sect. 4.5.2); the shunt is not given. If 255
 meant 700 mA, the open-loop PWM of 30 (sect. 4.8) would be 82 mA, 1.9 % of the Joule power of Fig.
 4.8's 0.6 A, a steady excess temperature of ~2 K: no coil can actuate at that (it needs ~65 K), so
-the driver must saturate at a much smaller duty. A 1 ohm shunt gives 0.588 A at PWM 30 (close to
-Fig. 4.8's 0.6 A) and saturates from PWM 36: ``OPEN_LOOP_STEP_CURRENT_A`` is that value.
+the driver must saturate at a much smaller duty. A 1 ohm shunt gives 0.605 A at PWM 30 on a Timer0
+pin (its fast PWM is high for 31 of 256 counts: 31/256 x 5 V, close to Fig. 4.8's 0.6 A) and
+saturates from PWM 35 (``firmware_sim/sma_driver.py``): ``OPEN_LOOP_STEP_CURRENT_A`` is that value.
 """
 
 from __future__ import annotations
@@ -303,9 +304,10 @@ platinum silicone, sect. 4.3). Not from the seed: no chapter characterises this 
 
 _STICK_BAND = 1e-4  # rad/s: Karnopp's zero-velocity band for sticking
 
-OPEN_LOOP_STEP_CURRENT_A = 5.0 * 30.0 / 255.0 / 1.0
-"""Coil current of the open-loop step (PWM 30 of 255, sect. 4.8) through a driver holding the
-low-passed PWM voltage on an assumed 1 ohm shunt: 0.588 A (see the module docstring)."""
+OPEN_LOOP_STEP_CURRENT_A = 5.0 * (30 + 1) / 256 / 1.0
+"""Coil current of the open-loop step (PWM 30, sect. 4.8) through a driver holding the low-passed
+PWM voltage (Timer0's fast PWM: (30 + 1)/256 of 5 V) on an assumed 1 ohm shunt: 0.605 A (see the
+module docstring)."""
 
 
 @dataclass(frozen=True)
