@@ -808,6 +808,15 @@ def cmd_beam_calibrate(args, out: TextIO) -> int:
     return 0
 
 
+def _note_other_bench(cal, port: str) -> None:
+    """One line on stderr when a beam calibration was made on another port (eq. 4.1's coefficients
+    belong to one beam's gauges and conditioning board); a note, not an error: a real board may come
+    back under another device name."""
+    made_on = cal.meta.get("port")
+    if made_on and made_on.split("?", 1)[0] != port.split("?", 1)[0]:
+        print(f"{PROG}: note: the calibration was made on {made_on}; this run is on {port}", file=sys.stderr)
+
+
 def cmd_beam_open_loop(args, out: TextIO) -> int:
     from host.beam_calibration import load_calibration
     from host.beam_control import open_loop_report, run_open_loop
@@ -817,6 +826,8 @@ def cmd_beam_open_loop(args, out: TextIO) -> int:
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration) if args.calibration else None
     with _open_board(args) as board:
+        if cal is not None:
+            _note_other_bench(cal, board.name)
         trace = run_open_loop(board, args.coil, args.pwm, args.duration, ramp=args.ramp, calibration=cal,
                               max_pwm=args.max_pwm)
         port = board.name
@@ -870,6 +881,7 @@ def cmd_beam_pid(args, out: TextIO) -> int:
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration)
     with _open_board(args) as board:
+        _note_other_bench(cal, board.name)
         trace = run_closed_loop(board, cal, single(signal), gains, max_pwm=args.max_pwm)
         port = board.name
     kind = "ramp" if args.ramp is not None else "step"
@@ -922,6 +934,7 @@ def cmd_beam_tune(args, out: TextIO) -> int:
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration)
     port = _port(args)
+    _note_other_bench(cal, port)
     res = tune(port, cal, grid=grid, signals=signals, off_s=args.off, jobs=args.jobs, seed=args.seed,
                max_pwm=args.max_pwm, timeout_s=args.timeout, progress=_progress())
     if _write_outputs(args, out, res.csv_rows(), lambda p: plot_tuning(res, p, "PID GAIN SEARCH")):

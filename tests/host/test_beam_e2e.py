@@ -120,6 +120,17 @@ def test_differential_inputs_from_calibrate_to_pid(capsys, tmp_path):
     assert step["settling_time_s"] is not None and abs(step["steady_state_error_deg"]) < 1.5, step
     code, out, err = run(capsys, "--port", PORT, "beam", "calibrate", "--inputs", "quadrature")
     assert code == 2 and "invalid choice: 'quadrature'" in err
+    assert "note:" not in run(capsys, "--port", PORT, "beam", "pid", "--calibration", str(path), "--step", "10",
+                              "--duration", "1")[2]
+
+
+@pytest.mark.skipif(not EMULATED, reason="needs two benches")
+def test_a_calibration_from_another_bench_is_noted(capsys, calibration_file):
+    code, out, err = run(capsys, "--port", "softloop://sma-nonhomogeneous", "beam", "pid", "--calibration",
+                         calibration_file, "--step", "10", "--duration", "1")
+    assert code == 0
+    assert err.strip().splitlines() == [f"softloop: note: the calibration was made on {PORT}; this run is on "
+                                        "softloop://sma-nonhomogeneous"]
 
 
 # ---- closed loop
