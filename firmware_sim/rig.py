@@ -8,10 +8,10 @@ path to a `.py` file defining a `Sketch` subclass as `SKETCH`); and arrays of de
 the pneumatic bench; `[[ads1115]]` (`name`, `address`, `vdd_v`) and `[[beam]]` (`name`, `type`:
 `prismatic`, `nonprismatic` or `nonhomogeneous`; `ads1115`: the converter its gauges feed;
 `left_pin`, `right_pin`: the Uno PWM pins of its coils' drivers; `left_ain`, `right_ain`: the
-converter inputs of its gauges; `reference_ain`: the input wired to the conditioning board's
-2.50 V reference, so that a host can read each gauge differentially against it (-1: not wired; the
-built-in beam rigs wire it to AIN3, the one input every differential pair with AIN0 or AIN1 may
-share); `overheat_c`: the coil temperature reported as overheating, above the 22 °C room and below
+converter inputs of its gauges; `reference_ain`: 3 where the conditioning board's 2.50 V
+reference is wired to AIN3, so that a host can read each gauge differentially against it (AIN3 is
+the one input the ADS1115's pairs AIN0-AIN3, AIN1-AIN3, AIN2-AIN3 share; the built-in beam rigs
+wire it), -1 where it is not; `overheat_c`: the coil temperature reported as overheating, above the 22 °C room and below
 the 390 °C the coils were shape-set at) for the SMA beams of seed chapter 4; `[[skin_robot]]` (`name`, `preset`: `skin-1seg`, `skin-2seg` or
 `skin-twist`; `material`: the segment elastomer of `skin-1seg`; `radius_mm`: the segments' radius,
 0 for the preset's 17.5 mm or 15 mm; `actuator_model`: `polynomial`, eq. 8.6 with Tables C.2-C.3, or
@@ -328,12 +328,14 @@ def _check(cfg: dict, loc: _Locator) -> None:
             if ("pin", b[k]) in used:
                 raise loc.error(f"pin {b[k]} drives both {used[('pin', b[k])]} and {b['name']}", "beam", i, k)
             used[("pin", b[k])] = b["name"]
+        if b["reference_ain"] not in (-1, 3):
+            raise loc.error(f"reference_ain must be 3 (the ADS1115's differential pairs against one input "
+                            f"all use AIN3) or -1 (not wired), got {b['reference_ain']}", "beam", i, "reference_ain")
         for k in ("left_ain", "right_ain", "reference_ain"):
             if k == "reference_ain" and b[k] == -1:
                 continue
             if not 0 <= b[k] <= 3:
-                what = "an ADS1115 input 0..3" + (" (or -1: not wired)" if k == "reference_ain" else "")
-                raise loc.error(f"{k} must be {what}, got {b[k]}", "beam", i, k)
+                raise loc.error(f"{k} must be an ADS1115 input 0..3, got {b[k]}", "beam", i, k)
             if (b["ads1115"], b[k]) in used:
                 raise loc.error(f"{b['ads1115']} AIN{b[k]} is wired twice", "beam", i, k)
             used[(b["ads1115"], b[k])] = b["name"]

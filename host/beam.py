@@ -44,20 +44,19 @@ FULL_SCALE_DEG = 2 * ANGLE_LIMIT_DEG
 ADS1115_ADDRESS = 0x48
 #: how the two gauges reach the ADS1115 (issue: "two single-ended or differential channels"):
 #: - ``single``: AIN0 and AIN1 against GND. The conditioning outputs are 2.5 V + the amplified
-#:   gauge voltage (3.0-3.5 V), inside ±4.096 V (125 µV per count).
+#:   gauge voltage (3.4-3.6 V on the emulated beams over ±60°), inside ±4.096 V (125 µV per count).
 #: - ``differential``: AIN0 and AIN1 each against AIN3, where the board's 2.50 V reference is wired:
-#:   only the amplified gauge voltage (0.5-1.0 V), inside ±2.048 V (62.5 µV per count), and the
+#:   only the amplified gauge voltage (0.9-1.1 V), inside ±2.048 V (62.5 µV per count), and the
 #:   reference's own drift cancels. Eq. 4.1 is fitted to whichever voltages were read, so a
 #:   calibration holds only for the inputs it was made with (it records them).
 GAUGE_INPUTS: dict[str, tuple[tuple[Mux, Mux], Pga]] = {
     "single": ((Mux.AIN0, Mux.AIN1), Pga.FS_4_096V),
     "differential": ((Mux.AIN0_AIN3, Mux.AIN1_AIN3), Pga.FS_2_048V),
 }
-GAUGE_CHANNELS, GAUGE_PGA = GAUGE_INPUTS["single"]
 GAUGE_DATA_RATE = DataRate.SPS_128
 #: Firmata sampling interval; with two channels a frame (both gauges) every 2 × 50 ms = 10 Hz
 SAMPLING_INTERVAL_MS = 50
-CONTROL_HZ = 1000.0 / (SAMPLING_INTERVAL_MS * len(GAUGE_CHANNELS))
+CONTROL_HZ = 1000.0 / (SAMPLING_INTERVAL_MS * 2)
 
 COIL_A_PIN = 5      # towards positive angles
 COIL_B_PIN = 6      # towards negative angles

@@ -212,6 +212,13 @@ def _frames(firmata: Firmata, sensor: BeamSensor, drivers: SMADrivers, duration_
         drivers.safe_off()
 
 
+def _check_inputs(sensor: BeamSensor, calibration: Calibration | None) -> None:
+    """Eq. 4.1's coefficients hold for the voltages they were fitted to (``host.beam.GAUGE_INPUTS``)."""
+    if calibration is not None and sensor.inputs != calibration.inputs:
+        raise ValueError(f"the calibration was made with {calibration.inputs} gauge inputs; the sensor reads "
+                         f"{sensor.inputs} ones")
+
+
 def _program_locator(program: Program):
     bounds = list(itertools.accumulate(p.duration_s for p in program.phases))
 
@@ -239,6 +246,7 @@ def run_closed_loop(firmata: Firmata, calibration: Calibration, program: Program
     check_program(program)
     check_pwm(max_pwm, "max PWM")
     sensor = sensor or BeamSensor(firmata, inputs=calibration.inputs)
+    _check_inputs(sensor, calibration)
     drivers = SMADrivers(firmata, max_pwm=max_pwm)
     drivers.setup()
     pid = PID(gains, limit=max_pwm)
@@ -282,6 +290,7 @@ def run_open_loop(firmata: Firmata, coil: str, pwm: int, duration_s: float, *, r
     if not (duration_s > 0 and math.isfinite(duration_s)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s!r}")
     sensor = sensor or BeamSensor(firmata, inputs="single" if calibration is None else calibration.inputs)
+    _check_inputs(sensor, calibration)
     drivers = SMADrivers(firmata, max_pwm=max_pwm)
     drivers.setup()
     trace = Trace()

@@ -860,7 +860,7 @@ def cmd_beam_open_loop(args, out: TextIO) -> int:
 
 
 def cmd_beam_pid(args, out: TextIO) -> int:
-    from host.beam import check_angle
+    from host.beam import CONTROL_HZ, check_angle
     from host.beam_calibration import load_calibration
     from host.beam_control import run_closed_loop, settling_band, step_report, tracking_report
     from host.beam_plot import plot_trace
@@ -897,7 +897,7 @@ def cmd_beam_pid(args, out: TextIO) -> int:
         rep = step_report(t[hold] - ramp_s, ang[hold], target, args.band) if hold.sum() > 1 else None
     track = tracking_report(trace)
     doc = {"port": port, "kind": kind, "target_deg": target, "duration_s": args.duration, "ramp_s": ramp_s,
-           "gains": gains.as_dict(), "max_pwm": args.max_pwm, "control_hz": 10.0,
+           "gains": gains.as_dict(), "max_pwm": args.max_pwm, "control_hz": CONTROL_HZ,
            "settling_band_deg": args.band if args.band is not None else settling_band(target),
            "anti_windup": "conditional integration",
            "step": rep.as_dict() if rep is not None else None, "tracking_error_deg": track,

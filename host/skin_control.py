@@ -48,6 +48,7 @@ a run ends, however it ends.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Sequence
@@ -372,6 +373,58 @@ def _prepare(skins: Sequence[Skin]) -> None:
             sensor.reset()
 
 
+class _LostBoards:
+    """The boards that stopped answering during a run, each named once (through `progress`)."""
+
+    def __init__(self, skins: Sequence[Skin], progress: Callable[[str], None]):
+        self.skins, self.progress = skins, progress
+        self.events: list[str] = []
+        self.addresses: list[int] = []
+
+    def skin_of(self, address: int) -> Skin:
+        return next(s for s in self.skins if address in s.layout.boards)
+
+    def note(self, t: float, missing: Iterable[int]) -> None:
+        for a in missing:
+            if a not in self.addresses:
+                self.addresses.append(a)
+                msg = f"{self.skin_of(a).sensors[a].label} stopped answering at t = {t:.2f} s"
+                self.events.append(msg)
+                self.progress(msg)
+
+    def names(self, skin: Skin) -> list[str]:
+        return [skin.sensors[a].name for a in self.addresses if a in skin.layout.boards]
+
+
+def _estimate(skin: Skin, estimator: Estimator, frame: Any, t: float) -> State:
+    """The skin's state from a frame; :class:`ControlStopped` naming the boards that are not answering
+    when eq. 6.2 has no sensor left on an axis."""
+    try:
+        return estimator.estimate(frame_lengths(frame, skin, skin.calibration))
+    except EstimationError as exc:
+        missing = [skin.sensors[a].name for a in frame.missing if a in skin.layout.vertical]
+        why = f"{', '.join(missing)} not answering: " if missing else ""
+        raise ControlStopped(f"skin {skin.number} at t = {t:.2f} s: {why}{exc}") from None
+
+
+@contextlib.contextmanager
+def _venting(skins: Sequence[Skin], what: str):
+    """Vent every actuator once when the block ends, however it ends; a lost state or board stops
+    the block with one line (``ControlStopped``) that says whether the vent was confirmed."""
+    vented = False
+    try:
+        yield
+    except (ControlStopped, NoDevice, FirmataError) as exc:
+        vented = True
+        ok = vent_all(skins)
+        text = " ".join(str(exc).split())
+        raise ControlStopped(f"{text}; {'actuators vented' if ok else 'could not confirm the actuators vented'}, "
+                             f"{what} stopped") from (None if isinstance(exc, ControlStopped) else exc)
+    finally:
+        if not vented:
+            vent_all(skins)
+
+
 def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequence[Reference],
           controller: str, *, kb_n_m2: float | None | Sequence[float | None] = None, max_psi: float = MAX_PSI,
           truth: bool = False, kp: float = KP, kd: float = KD,
@@ -386,10 +439,9 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
     traces = [SegmentTrace(s.number) for s in skins]
     result = TrackResult(controller, refs[0], traces, {s.number: c.kb_n_m2 for s, c in zip(skins, ctrls)},
                          max_psi)
-    reported: set[int] = set()
+    lost = _LostBoards(skins, progress)
     duration = max(r.duration_s for r in refs)
-    vented = False
-    try:
+    with _venting(skins, "control"):
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
             cmd = Commander(stream, skins)
@@ -397,22 +449,11 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
             for t, frame in stream.timed_frames(duration):
                 dt = 0.0 if t_prev is None else t - t_prev
                 t_prev = t
-                for a in frame.missing:
-                    if a not in reported:
-                        reported.add(a)
-                        sk = next(s for s in skins if a in s.layout.boards)
-                        msg = f"{sk.sensors[a].label} stopped answering at t = {t:.2f} s"
-                        result.events.append(msg)
-                        progress(msg)
+                lost.note(t, frame.missing)
                 truths = _camera_truth(camera, len(skins)) if camera is not None else None
                 for k, (s, c, tr) in enumerate(zip(skins, ctrls, traces)):
                     kxd, kyd = c.reference(t)
-                    try:
-                        state = c.estimator.estimate(frame_lengths(frame, s, s.calibration))
-                    except EstimationError as exc:
-                        missing = [s.sensors[a].name for a in frame.missing if a in s.layout.vertical]
-                        why = f"{', '.join(missing)} not answering: " if missing else ""
-                        raise ControlStopped(f"skin {s.number} at t = {t:.2f} s: {why}{exc}") from None
+                    state = _estimate(s, c.estimator, frame, t)
                     p, sat = c.command(kxd, kyd, state, dt)
                     for i, psi in enumerate(p):
                         cmd.set_psi(s.layout.regulators[i], psi)
@@ -428,18 +469,10 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
                     kt = truths[k] if truths is not None else (math.nan, math.nan)
                     tr.kx_true.append(kt[0])
                     tr.ky_true.append(kt[1])
-    except (ControlStopped, NoDevice, FirmataError) as exc:
-        vented = True
-        ok = vent_all(skins)
-        text = " ".join(str(exc).split())
-        raise ControlStopped(f"{text}; {'actuators vented' if ok else 'could not confirm the actuators vented'}, "
-                             "control stopped") from (None if isinstance(exc, ControlStopped) else exc)
-    finally:
-        if not vented:
-            vent_all(skins)
-    for a in sorted(reported):
-        sk = next(s for s in skins if a in s.layout.boards)
-        result.events.append(f"{sk.sensors[a].name}: estimation continued on the remaining sensors (eq. 6.2)")
+    result.events += lost.events
+    for a in sorted(lost.addresses):
+        result.events.append(f"{lost.skin_of(a).sensors[a].name}: estimation continued on the remaining sensors "
+                             "(eq. 6.2)")
     return result
 
 
@@ -462,19 +495,8 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
             if not (MIN_PSI <= p <= MAX_PSI):
                 raise ValueError(f"pressure {p:g} psi is outside {MIN_PSI:g}-{MAX_PSI:g} psi")
     camera = (instruments_of(firmata) or {}).get("camera") if truth else None
-    lost: dict[int, list[str]] = {s.number: [] for s in skins}
-    reported: set[int] = set()
-    vented = False
-
-    def note_missing(t: float, missing: Sequence[int]) -> None:
-        for a in missing:
-            if a not in reported:
-                reported.add(a)
-                sk = next(s for s in skins if a in s.layout.boards)
-                lost[sk.number].append(sk.sensors[a].name)
-                progress(f"{sk.sensors[a].label} stopped answering at t = {t:.2f} s")
-
-    try:
+    lost = _LostBoards(skins, progress)
+    with _venting(skins, "estimate"):
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
             cmd = Commander(stream, skins)
@@ -484,30 +506,18 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
             frames = stream.frames_for(settle_s)
             t0 = frames[0].t_s
             for fr in frames:
-                note_missing(fr.t_s - t0, fr.missing)
+                lost.note(fr.t_s - t0, fr.missing)
             ests = {s.number: s.calibration.estimator() for s in skins}
             states: dict[int, list[State]] = {s.number: [] for s in skins}
             truths: dict[int, list[tuple[float, float]]] = {s.number: [] for s in skins}
             for fr in stream.frames_for(average_s):
                 t = fr.t_s - t0
-                note_missing(t, fr.missing)
+                lost.note(t, fr.missing)
                 tr = _camera_truth(camera, len(skins)) if camera is not None else None
                 for k, s in enumerate(skins):
-                    try:
-                        states[s.number].append(ests[s.number].estimate(frame_lengths(fr, s, s.calibration)))
-                    except EstimationError as exc:
-                        why = f"{', '.join(lost[s.number])} not answering: " if lost[s.number] else ""
-                        raise ControlStopped(f"skin {s.number} at t = {t:.2f} s: {why}{exc}") from None
+                    states[s.number].append(_estimate(s, ests[s.number], fr, t))
                     if tr is not None:
                         truths[s.number].append(tr[k])
-    except ControlStopped as exc:
-        vented = True
-        ok = vent_all(skins)
-        raise ControlStopped(f"{exc}; {'actuators vented' if ok else 'could not confirm the actuators vented'}, "
-                             "estimate stopped") from None
-    finally:
-        if not vented:
-            vent_all(skins)
     out = []
     for s, ps in zip(skins, pressures_psi):
         st = states[s.number]
@@ -516,7 +526,7 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
         doc = {"skin": s.number, "pressures_psi": list(ps), "kx_per_m": kx, "ky_per_m": ky,
                "kx_sd_per_m": float(np.std([x.kx for x in st])), "ky_sd_per_m": float(np.std([x.ky for x in st])),
                "sensors": _sensor_text(st[-1]), "degraded": any(x.degraded for x in st),
-               "lost_sensors": lost[s.number]}
+               "lost_sensors": lost.names(s)}
         if truths[s.number]:
             tx = float(np.mean([v[0] for v in truths[s.number]]))
             ty = float(np.mean([v[1] for v in truths[s.number]]))

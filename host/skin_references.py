@@ -48,7 +48,13 @@ def _check(duration_s: float, kappa: float) -> None:
         raise ValueError(f"curvature must be a finite number ≥ 0 1/m, got {kappa!r}")
 
 
-def step(kappa: float = 3.0, phi_rad: float = 0.0, duration_s: float = 10.0, delay_s: float = 1.0) -> Reference:
+#: the default step (1/m): the thesis does not give the size of 7.4.2's step; one actuator at 25 psi
+#: bends the emulated Smooth-Sil segment to 1.4 1/m and the Dragon Skin one to 1.9 (the camera's
+#: reading, `skin estimate --pressures 0,0,0,25`), so 1 1/m is inside reach on both
+STEP_KAPPA_DEFAULT = 1.0
+
+
+def step(kappa: float = STEP_KAPPA_DEFAULT, phi_rad: float = 0.0, duration_s: float = 10.0, delay_s: float = 1.0) -> Reference:
     _check(duration_s, kappa)
     if not 0 <= delay_s < duration_s:
         raise ValueError(f"the step must come inside the run (delay {delay_s:g} s, run {duration_s:g} s)")
@@ -119,12 +125,6 @@ def infinity(duration_s: float = 40.0, l_seg: float = 0.1, kappa_max: float = SP
              turns: float = SPIRAL_TURNS) -> Reference:
     return _tip_path("infinity", duration_s, l_seg, kappa_max, turns,
                      lambda th: (math.sin(th), math.sin(th) * math.cos(th)))
-
-
-#: the default step (1/m): the thesis does not give the size of 7.4.2's step; one actuator at 25 psi
-#: bends the emulated Smooth-Sil segment to 1.4 1/m and the Dragon Skin one to 1.9 (the camera's
-#: reading, `skin estimate --pressures 0,0,0,25`), so 1 1/m is inside reach on both
-STEP_KAPPA_DEFAULT = 1.0
 
 
 def by_name(name: str, *, duration_s: float | None = None, kappa: float | None = None, phi_rad: float = 0.0,

@@ -761,6 +761,8 @@ class SkinRobot:
         pts[..., 3, :] = pts[..., 0, :] + t * (2.0 * self._halfcap)
         bot = np.zeros((B, S, 3))  # bottom cap
         bot[..., 2] = self._halfcap[:, 0]
+        # the own weight's averaged moment arm, a free vector (int (2u - 1) du = 0: no origin)
+        own = np.stack((own_xy.real, own_xy.imag, own_z), axis=-1)
         ax = Rl.copy()
         if S > 1:
             cp, sp = np.cos(phi), np.sin(phi)
@@ -770,6 +772,7 @@ class SkinRobot:
             R, o = Rn[:, 0], pts[:, 0, 3]
             for i in range(1, S):
                 pts[:, i] = o[:, None, :] + pts[:, i] @ np.swapaxes(R, -1, -2)
+                own[:, i] = (R @ own[:, i, :, None])[..., 0]
                 bot[:, i] = o + R[..., :, 2] * self._halfcap[i]
                 ax[:, i] = R @ Rl[:, i]
                 if i + 1 < S:
@@ -778,7 +781,6 @@ class SkinRobot:
         mc, me = self._mcap[:, None], self._mel[:, None]
         first = mc * (bot + top) + me * cen  # first moment of each segment's caps and elastomer
         above = np.cumsum(first[:, ::-1], axis=1)[:, ::-1] - first
-        own = np.stack((own_xy.real, own_xy.imag, own_z), axis=-1)
         r = above + mc * top - cen * self._m_above[:, None] + own * me
         out = np.empty((B, S, 4))
         out[..., :3] = ((r @ self._g_cross)[..., None, :] @ ax)[..., 0, :]  # r x g along the top axes

@@ -178,6 +178,20 @@ def test_differential_inputs_read_each_gauge_against_the_reference(fresh, tmp_pa
         Calibration.from_dict(doc)
     with pytest.raises(ValueError, match="unknown gauge inputs"):
         BeamSensor(bench.board, inputs="diff")
+    with pytest.raises(ValueError, match="made with differential gauge inputs; the sensor reads single"):
+        run_closed_loop(bench.board, again, step(20.0, 1.0), PAPER_GAINS["prismatic"], sensor=BeamSensor(bench.board))
+
+
+def test_differential_inputs_without_the_reference_wired_say_so():
+    bench = open_bench("reference_ain=-1")
+    try:
+        with pytest.raises(ExperimentError) as e:
+            read_gauges(BeamSensor(bench.board, inputs="differential"), settle_s=0.0, average_s=0.5)
+        text = str(e.value)
+        assert "\n" not in text and "AIN0_AIN3 reads its full scale (+32767, ±2.048 V)" in text
+        assert "is the conditioning board's 2.5 V reference wired to AIN3?" in text
+    finally:
+        bench.close()
 
 
 def test_calibrate_with_the_jig(bench):

@@ -81,6 +81,7 @@ def test_open_loop_ramp_tracks_worse_than_the_step(bench):
 @pytest.mark.parametrize("target", [30.0, -30.0])
 def test_closed_loop_steps_settle_within_the_thesis_range(bench, target):
     """Each step from rest on a fresh bench of the same beam, with the module bench's calibration
+    and the host's default current cap (SAFE_MAX_PWM: 7.3 / 6.6 / 6.2 s; at 0.7 A 5.3 / 4.8 / 4.6 s)
     (same rig and seed, so the same gauges): a de-twinned coil keeps the stretch of earlier runs
     (sect. 4.8: the beam "did not return to 0°"), so a bench that has run before would start each
     step from wherever its history left it, and the figure would depend on the tests' order."""

@@ -330,4 +330,5 @@ def test_hold_losing_an_axis_stops_and_vents():
     assert "\n" not in text
     assert "skin 1 at t = 1.00 s: vertical sensor 2 of skin 1, vertical sensor 4 of skin 1 not answering" in text, text
     assert text.endswith("actuators vented, estimate stopped")
-    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
+    vents = [a for _, a, d in board.writes if d == bytes((18, 0))]
+    assert sorted(vents) == [10, 11, 12, 13]                  # each actuator vented, once

@@ -509,9 +509,14 @@ def test_eqs_8_22_to_8_24_weights_transferred_down_the_stack_by_hand():
     r = sum(m * (x - cen) for m, x in pts) + me0 * own
     moment = np.cross(r, [0.0, 0.0, g])
     d = np.array([math.cos(th), 0.0, -math.sin(th)])
-    (md0, mb0, mt0, ft0), _ = _gravity_loads(along, [kappa, 0.0])
+    (md0, mb0, mt0, ft0), (md1, mb1, mt1, ft1) = _gravity_loads(along, [kappa, 0.0])
     assert (md0, mb0, mt0) == pytest.approx((moment @ d, moment[1], moment @ t), rel=1e-7, abs=1e-12)
     assert ft0 == pytest.approx(g * t[2] * (mc0 + 2 * mc1 + me1 + me0 / 2), rel=1e-9)
+    # the top segment, straight but tilted by Theta with the bottom one's top: its own weight and top
+    # cap across its axis by g sin(Theta), about the y axis (its b axis), along it by g cos(Theta)
+    assert mb1 == pytest.approx(-g * math.sin(th) * (mc1 * (l1 / 2 + c1 / 2) + me1 * l1 / 6), rel=1e-7)
+    assert abs(md1) < 1e-12 and abs(mt1) < 1e-12
+    assert ft1 == pytest.approx(g * math.cos(th) * (mc1 + me1 / 2), rel=1e-9)
 
 
 def test_eq_8_3c_the_substrate_pulls_back_a_stretched_segment_by_hand():
