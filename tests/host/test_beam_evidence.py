@@ -88,8 +88,12 @@ def test_closed_loop_steps_settle_within_the_thesis_range(bench, target):
     name, _, cal = bench
     with Firmata.open(f"softloop://sma-{name}", timeout_s=10) as fresh:
         tr = run_closed_loop(fresh, cal, step(target, 25.0), PAPER_GAINS[name])
+        true_deg = fresh.port.instruments["angle_scale"].true_deg()
     rep = step_report(tr.array("t_s"), tr.array("angle_deg"), target, band_deg=BAND_FRACTION * abs(target))
     assert 4.5 <= rep.settling_time_s <= 8.0, rep                  # 4.9: 4.5-7.5 s closed loop
+    # the printed scale agrees within the band: the calibrated host over-reads a free beam by ~7 %
+    # (plants/beam.py, "The outside and the jig"), so the beam stands a little short of the target
+    assert 0.0 < (target - true_deg) / target < BAND_FRACTION, true_deg
 
 
 def test_closed_loop_ramp_is_tracked(bench):
