@@ -16,8 +16,9 @@ capacitive sensor boards, in virtual time.
 
 Buckling: after each tick the robot's segments are checked against eq. 8.31 (`SkinRobot.buckling`);
 a segment whose compressive load exceeds its Timoshenko buckling force is logged once per episode
-(until its load falls back below) and written to the rig's trace as a `{"kind": "buckling", ...}`
-record. The plant itself does not buckle (`plants/skin_robot.py`): the record says where its
+and written to the rig's trace as a `{"kind": "buckling", ...}` record. An episode ends when the
+load falls below `BUCKLING_CLEAR_FRACTION` of the force, so a load that hovers at the limit (a
+spiral passing by) is one episode, not a warning per crossing. The plant itself does not buckle (`plants/skin_robot.py`): the record says where its
 constant-curvature model leaves the seed's design rule (sect. 8.2).
 
 Instruments (`TensileFixtureControl`, `ActuatorFixtureControl`): the Instron of seed 7.3.1/7.3.2
@@ -44,6 +45,8 @@ log = logging.getLogger(__name__)
 TICK_NS = 10 * MS
 #: smallest actuator length change passed on to the pneumatic chambers (see the module docstring)
 LENGTH_EPS_M = 20e-6
+#: a buckling episode ends below this fraction of the buckling force (see the module docstring)
+BUCKLING_CLEAR_FRACTION = 0.9
 
 
 class SkinLink:
@@ -90,14 +93,15 @@ class SkinLink:
         self.t = t_ns
         self.ticks += 1
         self._impose(self.robot.actuator_lengths_m())
-        over = self.robot.buckling()
-        if over or self._buckled:
-            self._watch_buckling(over)
+        near = self.robot.buckling(BUCKLING_CLEAR_FRACTION)
+        if near or self._buckled:
+            self._watch_buckling(near)
 
-    def _watch_buckling(self, over: list[tuple[int, float, float]]) -> None:
-        now = {i for i, _, _ in over}
-        for i, load, limit in over:
-            if i not in self._buckled:
+    def _watch_buckling(self, near: list[tuple[int, float, float]]) -> None:
+        """`near`: the segments above the clearing fraction; those over the force itself start an
+        episode unless one is running."""
+        for i, load, limit in near:
+            if load > limit and i not in self._buckled:
                 material = self.robot.params.segments[i].material.name
                 log.warning("%s: segment %d (%s) at %.2f s: compressive load %.2f N exceeds the Timoshenko "
                             "buckling force %.2f N (eq. 8.31)", self.name, i + 1, material, self.t / S, load,
@@ -105,7 +109,8 @@ class SkinLink:
                 if self.trace is not None:
                     self.trace({"t_ns": self.t, "kind": "buckling", "robot": self.name, "segment": i + 1,
                                 "load_n": round(load, 3), "limit_n": round(limit, 3)})
-        self._buckled = now
+                self._buckled.add(i)
+        self._buckled &= {i for i, _, _ in near}
 
     def _impose(self, lengths: Sequence[float]) -> None:
         """Each chamber takes its actuator's length; the network of a chamber that moved plans anew."""

@@ -932,11 +932,12 @@ class SkinRobot:
         ``evaluation_interval_s`` ago)."""
         return self._ev["axial"].copy()
 
-    def buckling(self) -> list[tuple[int, float, float]]:
+    def buckling(self, fraction: float = 1.0) -> list[tuple[int, float, float]]:
         """(segment index, compressive load N, Timoshenko buckling force N) of each segment whose
-        compressive load exceeds the buckling force (eq. 8.31), at the last evaluation of the loads."""
+        compressive load exceeds `fraction` of the buckling force (eq. 8.31), at the last evaluation
+        of the loads."""
         fb = self._fb
-        return [(i, -f, fb[i]) for i, f in enumerate(self._ev["axial"]) if -f > fb[i]]
+        return [(i, -f, fb[i]) for i, f in enumerate(self._ev["axial"]) if -f > fraction * fb[i]]
 
     def buckling_warnings(self) -> list[str]:
         """`buckling()` as one line per segment."""

@@ -263,3 +263,23 @@ def test_rig_chooses_radius_actuator_law_and_sensors():
         assert msg in str(e.value) and "skin-1seg.toml:" in str(e.value) and "\n" not in str(e.value)
     with pytest.raises(RigError, match="skin-twist carries its own sensors"):
         build_rig("skin-twist", {"sensors": "ch7"})
+
+
+def test_a_load_hovering_at_the_buckling_force_is_one_episode(caplog):
+    """An episode ends only below BUCKLING_CLEAR_FRACTION of the force (a spiral that passes the
+    limit back and forth draws one warning, not one per crossing)."""
+    import logging
+    from firmware_sim.skin_link import BUCKLING_CLEAR_FRACTION
+    records = []
+    rig = build_rig("skin-1seg", trace=records.append)
+    link = rig.skin_links["robot"]
+    limit = 4.5
+    between = (BUCKLING_CLEAR_FRACTION + 1.0) / 2 * limit      # below the force, above the clearing level
+    hover = [(0, 1.02 * limit, limit), (0, between, limit), (0, 1.01 * limit, limit)]
+    with caplog.at_level(logging.WARNING, logger="firmware_sim.skin_link"):
+        for near in hover:
+            link._watch_buckling([near])
+        assert len(records) == 1
+        link._watch_buckling([])                      # below the clearing fraction: the episode ends
+        link._watch_buckling([(0, 1.05 * limit, limit)])
+    assert len(records) == 2 and caplog.text.count("exceeds the Timoshenko buckling force") == 2
