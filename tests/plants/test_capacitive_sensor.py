@@ -44,6 +44,8 @@ def test_plastic_set_eq_8_8_and_design_eq_8_9():
     assert s.natural_length_m == pytest.approx(0.090 * (1 + 0.0679 * 40 / 90 - 0.0093), rel=1e-9)
     # eq. 8.9 inverts eq. 8.8 (above the threshold): design for 92 mm natural after a 125 mm stretch
     li = designed_length_m(0.092, 0.125)
+    # (0.092 - 0.0679 * 0.125) / (1 - 0.0679 - 0.0093) = 0.0835125 / 0.9228 = 90.499 mm
+    assert li == pytest.approx(0.0904990, rel=1e-6)
     eps = 0.125 / li - 1
     assert li * (1 + 0.0679 * eps - 0.0093) == pytest.approx(0.092, rel=1e-12)
 

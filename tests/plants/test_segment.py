@@ -81,6 +81,12 @@ def test_end_caps_and_stacking_eqs_8_12_8_14_8_15():
     assert T[0, 3] == pytest.approx((1 - math.cos(0.5)) / k + math.sin(0.5) * 0.01)
     two = stack_transforms([(k, 0, 1, 0), (k, 0, 1, 0)], [p, p])
     assert np.allclose(two[1], T @ T)
+    # by hand: the second segment's top is the first's offset (x1, z1) turned by the first's 0.5 rad
+    # about y and added to it; the two bends add up to 1 rad
+    th, x1, z1 = 0.5, T[0, 3], T[2, 3]
+    assert two[1][0, 3] == pytest.approx(x1 + math.cos(th) * x1 + math.sin(th) * z1, rel=1e-12)
+    assert two[1][2, 3] == pytest.approx(z1 - math.sin(th) * x1 + math.cos(th) * z1, rel=1e-12)
+    assert two[1][0, 2] == pytest.approx(math.sin(1.0), rel=1e-12) and two[1][2, 2] == pytest.approx(math.cos(1.0))
 
 
 def test_compliance_law_sign_convention():
