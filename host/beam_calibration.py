@@ -174,8 +174,8 @@ class Calibration:
         if not all(math.isfinite(v) for v in (*a, s, i95)) or n < 4 or len(xtx) != 3 \
                 or any(len(r) != 3 for r in xtx):
             raise bad("coefficients, residual or covariance out of shape")
-        meta = {k: doc[k] for k in ("inputs", "channels", "address", "pga_v", "seed", "repetitions", "port",
-                                    "settle_s", "average_s") if k in doc}
+        meta = {k: doc[k] for k in ("beam", "inputs", "channels", "address", "pga_v", "seed", "repetitions",
+                                    "port", "settle_s", "average_s") if k in doc}
         if meta.get("inputs", "single") not in GAUGE_INPUTS:
             raise bad(f"unknown gauge inputs {meta['inputs']!r}")
         return cls(*a, s, rmse, i95, n, xtx, points, meta)
@@ -297,9 +297,11 @@ def calibrate(firmata: Firmata, positioner: Positioner | None = None, *,
               repetitions: int = DEFAULT_REPETITIONS, seed: int = 0,
               angles: Sequence[float] = CALIBRATION_ANGLES_DEG, settle_s: float = 0.5,
               average_s: float = 1.0, address: int = ADS1115_ADDRESS, inputs: str = "single",
+              beam: str | None = None,
               answers: TextIO | None = None, prompt_to: TextIO | None = None,
               progress: Callable[[str], None] = lambda s: None) -> Calibration:
-    """Sect. 4.6 on the bench behind `firmata`; both SMA coils are kept off throughout."""
+    """Sect. 4.6 on the bench behind `firmata`; both SMA coils are kept off throughout. `beam`
+    (prismatic, nonprismatic, nonhomogeneous) is recorded for the PID's default gains."""
     order = calibration_sequence(repetitions, seed, angles)
     if not (settle_s >= 0 and average_s > 0 and math.isfinite(settle_s + average_s)):
         raise ValueError("settle time must be ≥ 0 and averaging time > 0 seconds")
@@ -324,6 +326,8 @@ def calibrate(firmata: Firmata, positioner: Positioner | None = None, *,
     meta = {"inputs": sensor.inputs, "channels": {"v1": sensor.channels[0].name, "v2": sensor.channels[1].name},
             "address": address, "pga_v": sensor.pga.full_scale_v, "seed": seed, "repetitions": repetitions,
             "port": firmata.name, "settle_s": settle_s, "average_s": average_s}
+    if beam is not None:
+        meta["beam"] = beam
     return fit_calibration([p.angle_deg for p in points], [p.v1 for p in points], [p.v2 for p in points],
                            points=points, meta=meta)
 

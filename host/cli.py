@@ -687,6 +687,8 @@ def _add_beam_commands(sub, leaf) -> None:
                    help="seconds before reading each angle (default 0.5)")
     q.add_argument("--average", type=positive_float, default=1.0, metavar="S",
                    help="seconds of readings averaged per angle (default 1)")
+    q.add_argument("--beam", choices=sorted(PAPER_GAINS),
+                   help="which beam this is (recorded; pid then takes the thesis's optimal gains for it)")
     q.add_argument("--inputs", choices=sorted(GAUGE_INPUTS), default="single",
                    help="single: AIN0, AIN1 against GND (default); differential: each against AIN3, where the "
                         "board's 2.5 V reference is wired (±2.048 V range). The calibration records it; "
@@ -707,8 +709,9 @@ def _add_beam_commands(sub, leaf) -> None:
     q.set_defaults(func=cmd_beam_open_loop)
 
     def gains(q) -> None:
-        q.add_argument("--beam", choices=sorted(PAPER_GAINS), default="prismatic",
-                       help="take the thesis's optimal gains for this beam (default prismatic: kp 20, ki 0.4, kd 0.1)")
+        q.add_argument("--beam", choices=sorted(PAPER_GAINS),
+                       help="take the thesis's optimal gains for this beam (default: the beam the calibration "
+                            "names, else prismatic: kp 20, ki 0.4, kd 0.1)")
         q.add_argument("--kp", type=gain_arg, metavar="K")
         q.add_argument("--ki", type=gain_arg, metavar="K")
         q.add_argument("--kd", type=gain_arg, metavar="K")
@@ -747,11 +750,16 @@ def _add_beam_commands(sub, leaf) -> None:
     q.set_defaults(func=cmd_beam_tune)
 
 
-def _beam_gains(args):
+def _beam_gains(args, cal):
+    """The thesis's optimum for `--beam`, else for the beam the calibration names, else the prismatic
+    one; `--kp/--ki/--kd` replace single gains. Returns (beam, gains)."""
     from host.beam_control import PAPER_GAINS, Gains
-    base = PAPER_GAINS[args.beam]
-    return Gains(base.kp if args.kp is None else args.kp, base.ki if args.ki is None else args.ki,
-                 base.kd if args.kd is None else args.kd)
+    beam = args.beam or cal.meta.get("beam") or "prismatic"
+    if beam not in PAPER_GAINS:
+        raise ValueError(f"the calibration names an unknown beam {beam!r}; give --beam")
+    base = PAPER_GAINS[beam]
+    return beam, Gains(base.kp if args.kp is None else args.kp, base.ki if args.ki is None else args.ki,
+                       base.kd if args.kd is None else args.kd)
 
 
 def _write_outputs(args, out: TextIO, rows, plot) -> bool:
@@ -782,7 +790,7 @@ def cmd_beam_calibrate(args, out: TextIO) -> int:
     _check_writable(args.out)
     with _open_board(args) as board:
         cal = calibrate(board, repetitions=args.repetitions, seed=args.seed, settle_s=args.settle,
-                        average_s=args.average, inputs=args.inputs, progress=_progress())
+                        average_s=args.average, inputs=args.inputs, beam=args.beam, progress=_progress())
         port = board.name
     if args.out:
         cal.save(args.out)
@@ -867,7 +875,6 @@ def cmd_beam_pid(args, out: TextIO) -> int:
     from host.beam_references import ramp, single, step
     target = args.step if args.step is not None else args.ramp
     check_angle(target)                                   # refused before the port is opened
-    gains = _beam_gains(args)
     if args.ramp is not None:
         ramp_s = args.ramp_time if args.ramp_time is not None else args.duration
         if ramp_s > args.duration:
@@ -880,6 +887,7 @@ def cmd_beam_pid(args, out: TextIO) -> int:
         signal = step(target, args.duration)
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration)
+    beam, gains = _beam_gains(args, cal)
     with _open_board(args) as board:
         _note_other_bench(cal, board.name)
         trace = run_closed_loop(board, cal, single(signal), gains, max_pwm=args.max_pwm)
@@ -897,7 +905,7 @@ def cmd_beam_pid(args, out: TextIO) -> int:
         rep = step_report(t[hold] - ramp_s, ang[hold], target, args.band) if hold.sum() > 1 else None
     track = tracking_report(trace)
     doc = {"port": port, "kind": kind, "target_deg": target, "duration_s": args.duration, "ramp_s": ramp_s,
-           "gains": gains.as_dict(), "max_pwm": args.max_pwm, "control_hz": CONTROL_HZ,
+           "beam": beam, "gains": gains.as_dict(), "max_pwm": args.max_pwm, "control_hz": CONTROL_HZ,
            "settling_band_deg": args.band if args.band is not None else settling_band(target),
            "anti_windup": "conditional integration",
            "step": rep.as_dict() if rep is not None else None, "tracking_error_deg": track,
@@ -907,7 +915,8 @@ def cmd_beam_pid(args, out: TextIO) -> int:
         return 0
     pm = _pm(out)
     out.write(f"PID {kind} 0 -> {target:+g}°{f' over {ramp_s:g} s' if ramp_s else ''} for {args.duration:g} s "
-              f"on {port}: kp {gains.kp:g}, ki {gains.ki:g}, kd {gains.kd:g}, PWM cap {args.max_pwm}\n\n")
+              f"on {port}: kp {gains.kp:g}, ki {gains.ki:g}, kd {gains.kd:g} (from the {beam} beam's optimum), "
+              f"PWM cap {args.max_pwm}\n\n")
     rows = []
     if rep is not None:
         pre = "" if kind == "step" else "after the ramp: "

@@ -124,6 +124,18 @@ def test_differential_inputs_from_calibrate_to_pid(capsys, tmp_path):
                               "--duration", "1")[2]
 
 
+def test_the_calibration_names_its_beam_and_pid_takes_its_gains(capsys, tmp_path):
+    path = tmp_path / "nh.json"
+    assert run(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1", "--beam", "nonhomogeneous",
+               "--out", str(path))[0] == 0
+    doc = run_json(capsys, "--port", PORT, "beam", "pid", "--calibration", str(path), "--step", "10",
+                   "--duration", "1")
+    assert doc["beam"] == "nonhomogeneous" and doc["gains"] == {"kp": 20.0, "ki": 0.1, "kd": 0.8}   # sect. 4.8
+    doc = run_json(capsys, "--port", PORT, "beam", "pid", "--calibration", str(path), "--step", "10",
+                   "--duration", "1", "--beam", "nonprismatic", "--kd", "0.3")
+    assert doc["beam"] == "nonprismatic" and doc["gains"] == {"kp": 15.0, "ki": 0.4, "kd": 0.3}
+
+
 @pytest.mark.skipif(not EMULATED, reason="needs two benches")
 def test_a_calibration_from_another_bench_is_noted(capsys, calibration_file):
     code, out, err = run(capsys, "--port", "softloop://sma-nonhomogeneous", "beam", "pid", "--calibration",
