@@ -38,7 +38,6 @@ from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence, TextIO
 
 import numpy as np
-from scipy import stats
 
 from host.jsonfile import read_json
 from host.beam import (ADS1115_ADDRESS, ANGLE_LIMIT_DEG, FULL_SCALE_DEG, GAUGE_INPUTS,
@@ -121,7 +120,7 @@ class Calibration:
         """95 % prediction half-width (degrees) of an angle estimated from (v1, v2)."""
         x = np.array([1.0, v1, v2])
         lev = float(x @ np.asarray(self.xtx_inv) @ x)
-        return float(stats.t.ppf(0.975, self.dof) * self.residual_sd_deg * math.sqrt(1.0 + lev))
+        return float(t_975(self.dof) * self.residual_sd_deg * math.sqrt(1.0 + lev))
 
     def fitted(self) -> np.ndarray:
         return np.array([self.angle_deg(p.v1, p.v2) for p in self.points])
@@ -185,6 +184,13 @@ class Calibration:
         return cls.from_dict(read_json(path, "calibration"), str(path))
 
 
+def t_975(dof: int) -> float:
+    """Student's t 97.5 % quantile (the two-sided 95 % interval). scipy.special's inverse t CDF,
+    imported here: scipy.stats would add a second to every `softloop` command's start."""
+    from scipy.special import stdtrit
+    return float(stdtrit(dof, 0.975))
+
+
 def load_calibration(path: str | Path) -> Calibration:
     return Calibration.load(path)
 
@@ -211,7 +217,7 @@ def fit_calibration(angles_deg: Sequence[float], v1: Sequence[float], v2: Sequen
     s = math.sqrt(rss / dof)
     xtx_inv = np.linalg.inv(X.T @ X)
     lev = np.einsum("ij,jk,ik->i", X, xtx_inv, X)
-    half = stats.t.ppf(0.975, dof) * s * np.sqrt(1.0 + lev)
+    half = t_975(dof) * s * np.sqrt(1.0 + lev)
     return Calibration(float(coef[0]), float(coef[1]), float(coef[2]), s, math.sqrt(rss / n),
                        float(half.max()), n, tuple(tuple(float(v) for v in r) for r in xtx_inv),
                        tuple(points), dict(meta or {}))

@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from scipy.optimize import brentq
 
 TRAJECTORIES = ("step", "spiral", "square", "infinity")
 #: 8.5.2's spiral: κ up to 4 m⁻¹, φ over 4π
@@ -84,6 +83,7 @@ def kappa_for_offset(rho: float, l_seg: float) -> float:
     top = math.pi / l_seg
     if rho >= tip_offset(top, l_seg):
         return top
+    from scipy.optimize import brentq   # here, not at the top: scipy.optimize is 0.4 s of every CLI start
     return brentq(lambda k: tip_offset(k, l_seg) - rho, 0.0, top, xtol=1e-10)
 
 
