@@ -11,10 +11,11 @@ the pneumatic bench; `[[ads1115]]` (`name`, `address`, `vdd_v`) and `[[beam]]` (
 converter inputs of its gauges; `reference_ain`: 3 where the conditioning board's 2.50 V
 reference is wired to AIN3, so that a host can read each gauge differentially against it (AIN3 is
 the one input the ADS1115's pairs AIN0-AIN3, AIN1-AIN3, AIN2-AIN3 share; the built-in beam rigs
-wire it), -1 where it is not; `overheat_c`: the coil temperature reported as overheating, above the 22 °C room and below
-the 390 °C the coils were shape-set at) for the SMA beams of seed chapter 4; `[[skin_robot]]` (`name`, `preset`: `skin-1seg`, `skin-2seg` or
-`skin-twist`; `material`: the segment elastomer of `skin-1seg`; `radius_mm`: the segments' radius,
-0 for the preset's 17.5 mm or 15 mm; `actuator_model`: `polynomial`, eq. 8.6 with Tables C.2-C.3, or
+wire it), -1 where it is not; `overheat_c`: the coil temperature reported as overheating, above
+the 22 °C room and below the 390 °C the coils were shape-set at) for the SMA beams of seed
+chapter 4; `[[skin_robot]]` (`name`, `preset`: `skin-1seg`, `skin-2seg` or `skin-twist`;
+`material`: the segment elastomer of `skin-1seg`; `radius_mm`: the segments' radius, 0 for the
+preset's 17.5 mm or 15 mm; `actuator_model`: `polynomial`, eq. 8.6 with Tables C.2-C.3, or
 `chou-hannaford`, eq. 8.5; `sensors`: `ch7`, the chapter-7 80 mm sensors riding on the McKibbens,
 or `ch8`, appendix C.3.4's 90/60 mm ones, on the parallel skins), `[[capsensor]]` (`name`,
 `address`, `robot`, `sensor`: the robot's sensor index) and, on `[[actuator]]`, `robot` and
@@ -328,13 +329,14 @@ def _check(cfg: dict, loc: _Locator) -> None:
             if ("pin", b[k]) in used:
                 raise loc.error(f"pin {b[k]} drives both {used[('pin', b[k])]} and {b['name']}", "beam", i, k)
             used[("pin", b[k])] = b["name"]
-        if b["reference_ain"] not in (-1, 3):
-            raise loc.error(f"reference_ain must be 3 (the ADS1115's differential pairs against one input "
-                            f"all use AIN3) or -1 (not wired), got {b['reference_ain']}", "beam", i, "reference_ain")
         for k in ("left_ain", "right_ain", "reference_ain"):
-            if k == "reference_ain" and b[k] == -1:
-                continue
-            if not 0 <= b[k] <= 3:
+            if k == "reference_ain":
+                if b[k] == -1:
+                    continue
+                if b[k] != 3:
+                    raise loc.error(f"reference_ain must be 3 (the ADS1115's differential pairs against one "
+                                    f"input all use AIN3) or -1 (not wired), got {b[k]}", "beam", i, k)
+            elif not 0 <= b[k] <= 3:
                 raise loc.error(f"{k} must be an ADS1115 input 0..3, got {b[k]}", "beam", i, k)
             if (b["ads1115"], b[k]) in used:
                 raise loc.error(f"{b['ads1115']} AIN{b[k]} is wired twice", "beam", i, k)

@@ -18,8 +18,9 @@ Buckling: after each tick the robot's segments are checked against eq. 8.31 (`Sk
 a segment whose compressive load exceeds its Timoshenko buckling force is logged once per episode
 and written to the rig's trace as a `{"kind": "buckling", ...}` record. An episode ends when the
 load falls below `BUCKLING_CLEAR_FRACTION` of the force, so a load that hovers at the limit (a
-spiral passing by) is one episode, not a warning per crossing. The plant itself does not buckle (`plants/skin_robot.py`): the record says where its
-constant-curvature model leaves the seed's design rule (sect. 8.2).
+spiral passing by) is one episode, not a warning per crossing. The plant itself does not buckle
+(`plants/skin_robot.py`): the record says where its constant-curvature model leaves the seed's
+design rule (sect. 8.2).
 
 Instruments (`TensileFixtureControl`, `ActuatorFixtureControl`): the Instron of seed 7.3.1/7.3.2
 addressed by the I2C address of the board the host knows the part by. While the fixture holds a

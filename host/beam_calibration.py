@@ -291,7 +291,8 @@ def read_gauges(sensor: BeamSensor, settle_s: float, average_s: float) -> tuple[
     for f in frames:
         for mux, code in zip(sensor.channels, f.codes):
             if code in (32767, -32768):
-                hint = ("is the conditioning board's 2.5 V reference wired to AIN3?" if sensor.inputs == "differential"
+                hint = ("is the conditioning board's 2.5 V reference wired to AIN3?"
+                        if sensor.inputs == "differential"
                         else "is the gauge's conditioning output above the converter's range?")
                 raise ExperimentError(f"ADS1115 {mux.name} reads its full scale ({code:+d}, "
                                       f"±{sensor.pga.full_scale_v:g} V): {hint}")

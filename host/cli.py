@@ -673,6 +673,10 @@ def _add_beam_commands(sub, leaf) -> None:
                                       "drivers on PWM pins 5 (coil A, +θ) and 6 (coil B, −θ).")
     bsub = beam.add_subparsers(dest="action", metavar="ACTION", required=True, parser_class=_Parser)
 
+    def max_pwm(q) -> None:
+        q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
+                       help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
+
     def outputs(q, series: bool = True) -> None:
         what = "the trace (time_s, phase, reference_deg, angle_deg, v1, v2, u, pwm_a, pwm_b)" if series \
             else "the grid (gains, per-signal and total errors, fitted error)"
@@ -701,8 +705,7 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--ramp", action="store_true", help="ramp the PWM from 0 to --pwm over the duration")
     q.add_argument("--duration", type=positive_float, default=90.0, metavar="S", help="seconds (default 90)")
     q.add_argument("--calibration", metavar="FILE", help="calibration (from beam calibrate) to log angles")
-    q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
-                   help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
+    max_pwm(q)
     q.add_argument("--band", type=positive_float, metavar="DEG",
                    help="settling band around the final angle (default ±5 %% of it, at least ±1°)")
     outputs(q)
@@ -724,8 +727,7 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--ramp-time", type=positive_float, metavar="S", help="ramp duration (default: --duration)")
     q.add_argument("--duration", type=positive_float, default=90.0, metavar="S", help="seconds (default 90)")
     gains(q)
-    q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
-                   help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
+    max_pwm(q)
     q.add_argument("--band", type=positive_float, metavar="DEG",
                    help="settling band around the target (default ±5 %% of the step, at least ±1°)")
     outputs(q)
@@ -744,8 +746,7 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--seed", type=int, metavar="N",
                    help="softloop:// only: every gain set runs on a fresh bench with seed N (default: the "
                         "URL's bench, the one the calibration should come from)")
-    q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
-                   help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
+    max_pwm(q)
     outputs(q, series=False)
     q.set_defaults(func=cmd_beam_tune)
 
@@ -915,7 +916,8 @@ def cmd_beam_pid(args, out: TextIO) -> int:
         return 0
     pm = _pm(out)
     out.write(f"PID {kind} 0 -> {target:+g}°{f' over {ramp_s:g} s' if ramp_s else ''} for {args.duration:g} s "
-              f"on {port}: kp {gains.kp:g}, ki {gains.ki:g}, kd {gains.kd:g} (from the {beam} beam's optimum), "
+              f"on {port}: kp {gains.kp:g}, ki {gains.ki:g}, kd {gains.kd:g} ({beam} beam's optimum"
+              f"{'' if args.kp is None and args.ki is None and args.kd is None else ', as overridden'}), "
               f"PWM cap {args.max_pwm}\n\n")
     rows = []
     if rep is not None:

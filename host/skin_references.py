@@ -53,7 +53,8 @@ def _check(duration_s: float, kappa: float) -> None:
 STEP_KAPPA_DEFAULT = 1.0
 
 
-def step(kappa: float = STEP_KAPPA_DEFAULT, phi_rad: float = 0.0, duration_s: float = 10.0, delay_s: float = 1.0) -> Reference:
+def step(kappa: float = STEP_KAPPA_DEFAULT, phi_rad: float = 0.0, duration_s: float = 10.0,
+         delay_s: float = 1.0) -> Reference:
     _check(duration_s, kappa)
     if not 0 <= delay_s < duration_s:
         raise ValueError(f"the step must come inside the run (delay {delay_s:g} s, run {duration_s:g} s)")
