@@ -229,7 +229,7 @@ def test_buckling_is_logged_once_per_episode_and_traced(caplog):
                 manual(rig, a, INFLATE)
             rig.sim.run(until=rig.sim.now + 4 * S)
             [(segment, load, limit)] = robot.buckling()
-            assert segment == 0 and load > limit == pytest.approx(robot._fb[0])
+            assert segment == 0 and load > limit == pytest.approx(robot.params.segments[0].buckling_force_n)
             for a in (10, 11, 12, 13):
                 manual(rig, a, 0)
             rig.sim.run(until=rig.sim.now + 4 * S)
