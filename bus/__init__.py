@@ -1,1 +1,5 @@
 """Virtual time, buses and endpoints: the emulator's transport layer (stdlib and pyserial only)."""
+
+import softloop_native
+
+softloop_native.guard()   # before any module of the package loads: compiled or source

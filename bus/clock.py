@@ -260,6 +260,7 @@ class RealtimeSimulator(Simulator):
                 raise StopRealtime()
             if self._drain_posted(t):
                 return False  # posted work may have scheduled something earlier: look again
+            assert self._start_wall is not None     # set by _virtual_now() above
             deadline = self._start_wall + t / S / self.speed
             remaining = deadline - self._wall()
             if remaining <= 0:

@@ -28,6 +28,8 @@ import logging
 from dataclasses import dataclass, field
 from typing import Callable
 
+from mypy_extensions import mypyc_attr
+
 log = logging.getLogger(__name__)
 
 #: 0x00-0x07 (general call, CBUS, HS-mode codes, ...) and 0x78-0x7F (10-bit prefix, reserved)
@@ -35,6 +37,7 @@ RESERVED_ADDRESSES = frozenset(range(0x00, 0x08)) | frozenset(range(0x78, 0x80))
 GENERAL_CALL = 0x00
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)   # devices are written by users and tests
 class I2CTarget:
     """Base class of every I2C target: override the hooks you need."""
 
@@ -128,7 +131,7 @@ class I2CBus:
     def detach(self, target: I2CTarget) -> None:
         """Take a target off the bus (a loose wire, a board unplugged): from the next segment on
         it answers nothing and its address NACKs. A segment it is part of ends for it at once."""
-        if self._targets.get(target.address) is target:
+        if target.address is not None and self._targets.get(target.address) is target:
             del self._targets[target.address]
         if target in self._general:
             self._general.remove(target)
@@ -239,7 +242,7 @@ class I2CBus:
             self.transactions += 1
         rec = self._record
         self._record = None
-        if rec is not None:
+        if rec is not None and self.trace is not None:
             rec.end = how
             rec.duration_ns += self.period_ns if how == "stop" else 0
             self.trace(rec.as_record())

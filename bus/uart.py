@@ -15,7 +15,7 @@ from collections import deque
 from functools import lru_cache
 from typing import Callable
 
-from bus.clock import S, Simulator
+from bus.clock import Event, S, Simulator
 
 BITS_PER_FRAME = 10  # 8N1
 
@@ -44,7 +44,7 @@ class UartLine:
         self.tap: Callable[[int, int], None] | None = None
         self.baud = baud
         self._busy_until = 0
-        self._queue: deque[tuple[int, int, object]] = deque()   # (stop-bit time, byte, event)
+        self._queue: deque[tuple[int, int, Event | None]] = deque()   # (stop-bit time, byte, event)
 
     @property
     def baud(self) -> float:
@@ -57,7 +57,7 @@ class UartLine:
         self._baud = value
         self.byte_ns = byte_time_ns(value)
 
-    def send(self, data: bytes | bytearray | list[int], at_ns: int | None = None) -> int:
+    def send(self, data: bytes | bytearray | list[int] | tuple[int, ...], at_ns: int | None = None) -> int:
         """Queue bytes starting no earlier than `at_ns` (default now); returns when the last ends."""
         t = max(self.sim.now if at_ns is None else at_ns, self._busy_until)
         byte_ns, sink, tap = self.byte_ns, self.sink, self.tap
@@ -109,6 +109,7 @@ class UartLine:
 
     def _deliver(self) -> None:
         _, byte, _ = self._queue.popleft()
+        assert self.sink is not None           # scheduled only on a line with a sink
         self.sink(byte)
 
 

@@ -118,7 +118,7 @@ from typing import Callable
 
 import numpy as np
 
-from bus.clock import S, US
+from bus.clock import Event, S, US
 from bus.i2c import I2CTarget
 
 log = logging.getLogger(__name__)
@@ -267,6 +267,8 @@ class ADS1115(I2CTarget):
 
     responds_to_general_call = True
     stretch_ns = 0                       # the ADS111x never stretches the clock (9.1.1)
+    _pointer: int                        # set by _reset() (declared here for the type checker)
+    _cmp_asserted: bool
 
     def __init__(self, sim, source: Callable[[int], tuple[float, float, float, float]],
                  rng: np.random.Generator, addr_pin: str = "GND", address: int | None = None,
@@ -296,7 +298,7 @@ class ADS1115(I2CTarget):
         self._z = np.empty(0)
         self._z_base = 0
         self._on_alert: Callable[[bool, int], None] | None = None
-        self._alert_event = None
+        self._alert_event: Event | None = None
         self._alert_emitted = True
         self._alert_t = sim.now              # latest instant the listener has been told about
         self._warned: set[str] = set()
@@ -412,7 +414,8 @@ class ADS1115(I2CTarget):
         self._hi = REG["Hi_thresh"].reset
         self._pointer = CONVERSION
         self._run: _Run | None = None
-        self._pending = None                 # last completed conversion not evaluated yet
+        # last completed conversion not evaluated yet: (run, index, global index)
+        self._pending: tuple[_Run, int, int] | None = None
         self._last_end: int | None = None    # end of the last completed conversion
         self._cmp_count = 0
         self._cmp_asserted = False
@@ -611,7 +614,7 @@ class ADS1115(I2CTarget):
         if t > self._alert_t:
             self._alert_t = t
         level = self._level(t)
-        if level != self._alert_emitted:
+        if level != self._alert_emitted and self._on_alert is not None:
             self._alert_emitted = level
             self._on_alert(level, t)
 

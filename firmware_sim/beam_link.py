@@ -86,7 +86,7 @@ class BeamLink:
         for i, g in enumerate(self.ain_gauges):
             if g is REFERENCE:
                 out[i] = self.conditioners[0].params.reference_v
-            elif g is not None:
+            elif isinstance(g, int):
                 out[i] = self.conditioners[g].output_v(r[g])
         return out[0], out[1], out[2], out[3]
 

@@ -121,8 +121,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
-from bus.clock import US
+from bus.clock import US, Event
 from bus.i2c import I2CTarget
 
 log = logging.getLogger(__name__)
@@ -232,6 +233,7 @@ class Measurement:
                 f"count={self.count}, coupling={self.coupling_ic})")
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)   # tests record what it is told
 class SkinHarness:
     """The boards of one skin and their recent measurement windows, for the cross-talk term.
 
@@ -301,11 +303,12 @@ class CapacitiveBoard(I2CTarget):
     stretch_ns = STRETCH_NS
 
     def __init__(self, sim, sensor_capacitance_f: Callable[[int], float] | None, rng: np.random.Generator,
-                 address: int, *, name: str = "capboard", harness: SkinHarness | None = None,
+                 address: object, *, name: str = "capboard", harness: SkinHarness | None = None,
                  circuit: Circuit = CIRCUIT, gain_ic_per_farad: float | None = None,
                  stray_farads: float | None = None, noise_scale: float = 1.0):
         if isinstance(address, bool) or not isinstance(address, (int, np.integer)) or not 0 <= address <= 0x7F:
             raise ValueError(f"{name}: I2C address must be 7-bit (0..127), got {address!r}")
+        # (`address: object`: whatever a rig passes is checked here, compiled or not)
         self.sim = sim
         self.name = name
         self.address = int(address)
@@ -338,7 +341,7 @@ class CapacitiveBoard(I2CTarget):
         self._result = 0                     # the firmware's result variable: zeroed at start-up
         self._current: Measurement | None = None
         self._restart = False                # the "measure" flag raised while a measurement runs
-        self._restart_event = None
+        self._restart_event: Event | None = None
         self._z = np.empty(0)
         self._z_base = 0
         self._warned: set[str] = set()
@@ -469,7 +472,7 @@ class CapacitiveBoard(I2CTarget):
         if m is None or now < m.base_end:
             return
         self._resolve(m)
-        if m.t_end <= now:
+        if m.t_end is not None and m.t_end <= now and m.count is not None:
             self._result = m.count
             self._last_completed = m
             self._current = None

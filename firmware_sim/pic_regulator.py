@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -164,9 +165,11 @@ class PicRegulator(I2CTarget):
         self.address = self.profile.default_address if address is None else address
         self.stretch_ns = self.profile.stretch_ns
         self.sensor = AsdxSensor(sensor_part, rng=rng)
-        self.on_valves = None  # callback(release_on, inflate_on), set by the wiring
-        self.on_bus = None     # callback("read" | "sync" | "stored"), set by the wiring: catch up
-                               # for a read, catch up before a change, re-plan after one
+        # callback(release_on, inflate_on), set by the wiring
+        self.on_valves: Callable[[bool, bool], None] | None = None
+        # callback("read" | "sync" | "stored"), set by the wiring: catch up for a read, catch up
+        # before a change, re-plan after one
+        self.on_bus: Callable[[str], None] | None = None
         self.resets = 0
         self._stall_until = -1
         self._boot(0)
@@ -181,8 +184,10 @@ class PicRegulator(I2CTarget):
         self.state = p.initial_state
         self.next_sample_ns = now_ns
         self.sample_ns = now_ns   # time of the iteration being run (valid inside `advance`)
-        self._fixed_point = None  # (reading, state, registers) at which an iteration is a no-op
-        self._stay_key = None     # (state, SETPOINT_HIGH, DESIRED_STATE, HALF_BAND, MODE) of `_stay`
+        # (reading, state, registers) at which an iteration is a no-op
+        self._fixed_point: tuple[int, int, bytes] | None = None
+        # (state, SETPOINT_HIGH, DESIRED_STATE, HALF_BAND, MODE) of `_stay`
+        self._stay_key: tuple[int, int, int, int, int] | None = None
         self._stay = (0, 255)
         self._first_byte = False
         self._stored = False
@@ -350,7 +355,7 @@ class PicRegulator(I2CTarget):
             if watchdog:
                 self.resets += 1
                 log.warning("%s: watchdog reset after a stall of more than %.1f s", self.name,
-                            self.profile.watchdog_ns / S)
+                            (self.profile.watchdog_ns or 0) / S)   # set whenever it fired
                 self._boot(t)
         span = t_end_ns - t0_ns
         dp = p1_pa - p0_pa

@@ -150,13 +150,13 @@ class PneumaticLink:
 
     def _next_tick_ns(self, now: int) -> int | None:
         moving = self.plant.active()
-        best: int | None = None
+        best: float | None = None
         t_board = self._t_board
         xs = self._x
         for i, b in enumerate(self.boards):
             stall_end = b.stall_end_ns(now) if b._stall_until >= now else None
             if stall_end is not None:
-                need = max(stall_end - now, 1)
+                need = float(max(stall_end - now, 1))
             elif t_board[i] < now:
                 continue                     # left behind at a fixed point: nothing to plan
             else:
@@ -164,7 +164,7 @@ class PneumaticLink:
                 code = int(xs[i] * 4.0)      # _code10(x) >> 2, inlined
                 adresh = 0 if code < 0 else 255 if code > 1023 else code >> 2
                 if not lo <= adresh <= hi:   # the next iteration switches
-                    need = max(b.next_sample_ns - now, 0)
+                    need = float(max(b.next_sample_ns - now, 0))
                 elif not moving:
                     continue
                 else:

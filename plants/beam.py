@@ -262,6 +262,7 @@ saturates from PWM 35 (``firmware_sim/sma_driver.py``): ``OPEN_LOOP_STEP_CURRENT
 from __future__ import annotations
 
 import math
+from typing import Any
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -482,7 +483,7 @@ class BeamParams:
     @property
     def bending_stiffness_nm_rad(self) -> float:
         """k_b = 1 / sum(l_i / E_i I_i): relaxed bending stiffness of the span."""
-        return 1.0 / sum(l / ei for l, ei in self.segments())
+        return 1.0 / sum((l / ei for l, ei in self.segments()), 0.0)
 
     @property
     def creep_stiffness_nm_rad(self) -> float:
@@ -492,7 +493,7 @@ class BeamParams:
         cs = [self.creep_fraction] * len(segs)
         if len(segs) == 3:
             cs[1] = self.joint_creep_fraction
-        inst = 1.0 / sum(l / ((1.0 + c) * ei) for (l, ei), c in zip(segs, cs))
+        inst = 1.0 / sum((l / ((1.0 + c) * ei) for (l, ei), c in zip(segs, cs)), 0.0)
         return inst - self.bending_stiffness_nm_rad
 
     @property
@@ -527,7 +528,7 @@ def _anchor_chord(p: BeamParams, theta: float, side: float) -> float:
     """Exact anchor-to-anchor distance of the coil on ``side`` (+1 left, -1 right) at angle theta."""
     segs = p.segments()
     comp = [l / ei for l, ei in segs]
-    total = sum(comp)
+    total = sum(comp, 0.0)
     x = y = a = 0.0
     for (l, _), c in zip(segs, comp):
         phi = theta * c / total
@@ -919,7 +920,7 @@ class AngleJig:
         return self.beam.jig_torque_nm
 
 
-_JOINTED = dict(joint_length_m=0.008, joint_width_m=0.005)
+_JOINTED: dict[str, Any] = dict(joint_length_m=0.008, joint_width_m=0.005)
 
 BEAMS: dict[str, BeamParams] = {
     "prismatic": BeamParams(name="prismatic"),

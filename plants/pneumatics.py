@@ -380,7 +380,7 @@ class PneumaticPlant:
         self._mk = []
         for k, c in enumerate(self.chambers):
             prm = c.params
-            vt = sum(0.5 * self.channels[i].tube_volume_m3 for i in self._feeds[k])
+            vt = sum((0.5 * self.channels[i].tube_volume_m3 for i in self._feeds[k]), 0.0)
             self._mk.append(
                 (c.area_m2, c.cos2, prm.rest_length_m, prm.bladder_stiffness_n_m, prm.damping_n_s_m,
                  prm.dead_volume_m3 + vt, prm.thread_length_m, prm.thread_turns, prm.wall_htc_w_m2k)
@@ -449,7 +449,7 @@ class PneumaticPlant:
 
     def total_mass_kg(self) -> float:
         """All gas in the network (chambers, manifolds and tubes)."""
-        return sum(self._mc) + sum(self._cm[i] * self._pm[i] for i in range(len(self.channels)))
+        return sum(self._mc, 0.0) + sum((self._cm[i] * self._pm[i] for i in range(len(self.channels))), 0.0)
 
     def valve_opening(self, channel: int) -> tuple[float, float]:
         """Openings (0..1) of the (inflate, release) valves."""
@@ -654,8 +654,8 @@ class PneumaticPlant:
         ch = self.chambers[k]
         p = self._pc[k]
         if not any(self._valve_open(i) for i in feeds):
-            mass = self._mc[k] + sum(self._cm[i] * self._pm[i] for i in feeds)
-            cm = sum(self._cm[i] for i in feeds)
+            mass = self._mc[k] + sum((self._cm[i] * self._pm[i] for i in feeds), 0.0)
+            cm = sum((self._cm[i] for i in feeds), 0.0)
             vt = self._vt[k]
             for _ in range(60):  # Newton on p (V(p) + vt) / (R T) + cm p = mass
                 v, s = ch.volume_and_slope(p - patm)

@@ -78,6 +78,8 @@ from __future__ import annotations
 import logging
 from typing import Callable
 
+from mypy_extensions import mypyc_attr
+
 from bus.clock import MS, US, Event, Simulator
 from bus.i2c import I2CBus
 from bus.uart import UartLine
@@ -208,6 +210,7 @@ class UsbSerial:
         self.schedule_flush()
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)   # sketches are ordinary Python modules
 class Sketch:
     """Base class of sketches: subclass it, write `setup()` and `loop()` with the Arduino API.
 
@@ -338,6 +341,9 @@ class Uno:
         self.booting = False
         #: replay idle passes a sketch announced with `Sketch.idle_path` (False: run them all)
         self.replay_idle = REPLAY_IDLE_PASSES
+        #: let a catch-up with nothing due only move the clock (`_catch_up`; False: every
+        #: catch-up a nested `Simulator.run`, the tests' reference)
+        self.shortcut_catch_up = True
         #: passes replayed instead of run, and replays that ran the sketch's pass after all (a
         #: byte in the ring, the millis() hint reached): for tests and benchmarks
         self.replayed_passes = 0
@@ -405,6 +411,7 @@ class Uno:
         self._idle_shapes.clear()
         self._absorb_shapes.clear()
         self._begin_pass()
+        assert self.sketch is not None
         self._run(self.sketch.setup, first_loop=True)
 
     def _loop_pass(self) -> None:
@@ -414,13 +421,15 @@ class Uno:
         key = self._sleep_key
         self._sleep_key = None
         self._begin_pass()
+        sketch = self.sketch
+        assert sketch is not None            # passes are scheduled only while a sketch runs
         if key is not None and key not in self._absorb_shapes and self.replay_idle:
             # a pass that may absorb a byte on this path: learn its timing (see `_run`)
             ring = self._rx_ring
-            if len(ring) == 1 and self.sketch.absorbs(ring[0]):
+            if len(ring) == 1 and sketch.absorbs(ring[0]):
                 self._absorb_key = key
                 self._absorb_wake_at = self._idle_wake_at    # the sampling time this pass is short of
-        self._run(self.sketch.loop, overhead=LOOP_OVERHEAD_NS)
+        self._run(sketch.loop, overhead=LOOP_OVERHEAD_NS)
 
     def _replay_pass(self) -> None:
         """The pass after one with an effect, on an idle path the sketch announced."""
@@ -434,6 +443,7 @@ class Uno:
     def _replay_idle(self) -> None:
         """The body of a replayed pass: the idle pass's serial read and millis() read at their
         offsets, or, when the pass turns out not to be idle, the sketch's own pass."""
+        assert self._replay is not None and self.sketch is not None
         (read_offset, millis_offset, length), wake_at, key = self._replay
         start = self._pass_start
         self.t = start
@@ -457,8 +467,8 @@ class Uno:
     def _begin_pass(self) -> None:
         self._pass_start = self.t
         self._pass_output = False
-        self._millis_wake: int | None = None   # from the last millis() read to its next step
-        self._micros_wake: int | None = None
+        self._millis_wake = None        # from the last millis() read to its next step
+        self._micros_wake = None
         self._read_offset = None
         self._millis_hint = None
         self._idle_key = None
@@ -476,6 +486,7 @@ class Uno:
             self._running = False
         length = self.t - self._pass_start
         self.t += overhead
+        assert self.sketch is not None
         idle = not (first_loop or self._pass_output or self.sketch.spin_exact)
         key = self._idle_key
         callback = self._loop_pass
@@ -542,8 +553,9 @@ class Uno:
         key = self._sleep_key
         shape = self._absorb_shapes.get(key)
         ring = self._rx_ring
-        if (shape is None or len(ring) != 1 or not (self.replay_idle and self.absorb_bytes)
-                or not self.sketch.absorbs(ring[0])):
+        sketch = self.sketch
+        if (shape is None or sketch is None or len(ring) != 1
+                or not (self.replay_idle and self.absorb_bytes) or not sketch.absorbs(ring[0])):
             return False
         now = self.sim.now
         start = self._wake_time(now)
@@ -573,7 +585,7 @@ class Uno:
         self._pass_start = start
         self.t = replay
         self._pass_output = True
-        self.sketch.absorb(ring.popleft(), self._millis_at(start + millis_offset))
+        sketch.absorb(ring.popleft(), self._millis_at(start + millis_offset))
         self.absorbed_passes += 1
         if self.on_pass is not None:
             self.on_pass(start, replay, False, replay)
@@ -634,7 +646,8 @@ class Uno:
         """`sim.run(until=t)` for `sync()`; almost always nothing is due by `t` (a serial
         check a microsecond after the last), and then only the clock moves."""
         sim = self.sim
-        if not sim.paced and not self._reset_pending and ((due := sim.peek()) is None or due > t):
+        if (self.shortcut_catch_up and not sim.paced and not self._reset_pending
+                and ((due := sim.peek()) is None or due > t)):
             sim.now = t         # nothing is due by `t`: all that `run(until=t)` would do
         else:
             sim.run(until=t, stop=self._reset_is_pending)
@@ -674,6 +687,7 @@ class Uno:
         """From the pass's last millis() read to the overflow at which millis() reaches the hint."""
         n_now = (self._millis_read_t - self._sketch_start) // TIMER0_OVERFLOW_NS
         m_now = n_now + (3 * n_now) // 125
+        assert self._millis_hint is not None    # asked for only once the pass gave a hint
         ahead = (self._millis_hint - m_now) & 0xFFFFFFFF
         if ahead == 0 or ahead > 0x7FFFFFFF:
             return 1                    # already reached (or behind): look again at once

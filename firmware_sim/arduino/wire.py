@@ -42,10 +42,11 @@ class TwoWire:
         self.uno = uno
         self.bus = bus
         self._scl: tuple[int | None, float] = (None, 0.0)   # (TWBR, SCL Hz) last computed
+        self._holding = False
         self.reset()
 
     def reset(self) -> None:
-        if self.__dict__.get("_holding"):
+        if self._holding:
             self.bus.stop()
         self.twbr = 0
         self._holding = False          # bus kept after a no-STOP transaction

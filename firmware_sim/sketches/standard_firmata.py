@@ -65,6 +65,8 @@ import logging
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
+from mypy_extensions import mypyc_attr
+
 from firmware_sim.arduino.pins import INPUT, INPUT_PULLUP, LOW, HIGH, OUTPUT
 from firmware_sim.arduino.uno import Sketch, Uno
 
@@ -356,6 +358,7 @@ class FirmataParser:
 # ================================================================================================
 # FirmataClass (Firmata.cpp + FirmataMarshaller.cpp), bound to one sketch's Serial and pins
 # ================================================================================================
+@mypyc_attr(allow_interpreted_subclasses=True)   # tests record what it sends
 class FirmataClass:
     def __init__(self, sketch: Sketch):
         self._sketch = sketch
@@ -431,7 +434,7 @@ class FirmataClass:
             cb()
 
     # --- output (FirmataMarshaller) -------------------------------------------------------------
-    def write(self, data: int | bytes | bytearray | list[int]) -> None:
+    def write(self, data: int | bytes | bytearray | list[int] | tuple[int, ...]) -> None:
         if isinstance(data, int):
             data = (data & 0xFF,)
         self._sketch.Serial.write(bytes(data))

@@ -13,14 +13,19 @@ Prints, for the tracked part only (the calibration before it is not counted):
 - a fingerprint of the run's pneumatic trace (plant time, channel, coils, manifold and chamber
   pressures at every valve command, and the plants' final states): equal fingerprints before and
   after a change mean the change is trace-identical on this run.
-Asserts nothing about time.
+Asserts nothing about time. It counts and times by wrapping the classes' methods, which compiled
+classes do not allow, so it runs the Python sources (`softloop_native.py`): its wall figures are
+those of an uncompiled build.
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import time
+
+os.environ["SOFTLOOP_PURE"] = "1"      # before the first emulator import: see the docstring
 
 from firmware_sim import pneumatic_link, skin_link
 from plants import pneumatics

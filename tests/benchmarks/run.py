@@ -17,6 +17,10 @@ Run from the repository root:   python -m tests.benchmarks.run  [--quick]
    spiral of seed 8.5.2 for 60 s of virtual time (10 s with --quick) under one combined
    feedforward + feedback controller per segment (generalized Kb = 60 kN mm^2, seed 7.4.2),
    through `softloop://` after a shortened calibration that is not timed.
+
+The first line says which build ran: the compiled modules (setup.py, `softloop_native.py`) or the
+Python sources (`SOFTLOOP_PURE=1 python -m tests.benchmarks.run` measures the latter on a compiled
+install).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import softloop_native
 from bus.i2c import I2CBus
 from firmware_sim.pic_regulator import PicRegulator
 from host import protocols
@@ -150,6 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="shorter protocol and fewer sizes")
     args = ap.parse_args(argv)
     hold, ramp = (1.0, 9.0) if args.quick else (5.0, 45.0)
+    print("build: " + ("compiled (mypyc)" if softloop_native.compiled() else "Python sources"))
     v, w, rtf = profile_rtf(hold, ramp)
     print(f"Fig. D.6 on regulator-bench (asm-2018): {v:.1f} s virtual in {w:.2f} s wall -> "
           f"real-time factor {rtf:.0f}")

@@ -413,9 +413,9 @@ def test_detach_mid_read_leaves_a_working_board():
 
 # --- cross-talk -----------------------------------------------------------------------------------------
 
-def skin(n=2, c=60e-12, coupling=COUPLING_FARADS):
+def skin(n=2, c=60e-12, coupling=COUPLING_FARADS, harness=None):
     b = Bench()
-    h = SkinHarness(coupling)
+    h = harness or SkinHarness(coupling)
     boards = [b.board(f"s{i}", 0x10 + i, c=c, harness=h) for i in range(n)]
     return b, h, boards
 
@@ -557,11 +557,15 @@ def test_any_traffic_over_time_keeps_the_firmware_rules(ops):
     read is a count completed by then (or 0 before the first); a board's measurements never overlap
     each other, each starts at a read or at the end of the one before, and none is shorter than the
     capacitance alone gives (the cross-talk only adds)."""
-    b, h, boards = skin(n=3)
-    starts = {s.name: [] for s in boards}          # instants of address matches for a read
     every = []                                      # every measurement, as the harness is told of it
-    register = h._register
-    h._register = lambda m, now: (every.append(m), register(m, now))
+
+    class Recording(SkinHarness):
+        def _register(self, m, now):
+            every.append(m)
+            super()._register(m, now)
+
+    b, h, boards = skin(n=3, harness=Recording(COUPLING_FARADS))
+    starts = {s.name: [] for s in boards}          # instants of address matches for a read
     for op in ops:
         if op[0] == "wait":
             b.at(b.sim.now + op[1])

@@ -41,8 +41,7 @@ class Recorder:
         """`replay` False: the reference runtime (no replays, every catch-up a nested run)."""
         self.uno = uno
         uno.replay_idle = replay
-        if not replay:
-            uno._catch_up = lambda t: sim.run(until=t, stop=uno._reset_is_pending)
+        uno.shortcut_catch_up = replay
         log = self.log
         uno.tx_line.tap = lambda t, b: log.append(("tx", t, b))
         uno.rx_line.tap = lambda t, b: log.append(("rx", t, b))
