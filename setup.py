@@ -1,35 +1,63 @@
 """Build hook: compiles the emulator's hot modules with mypyc where a C compiler is present.
 
-The modules stay ordinary Python; compiled, they run the same code 2-3x faster (README, "Speed").
-`SOFTLOOP_PURE=1 pip install -e .` skips the compilation; without a compiler the build falls back
-to the pure modules on its own. Which modules, and how an edited one is kept from running stale,
-is in `softloop_native.py`.
+The modules stay ordinary Python. Compiled, they run the same code 1.5-4 times faster (README,
+"The compiled build"). `SOFTLOOP_PURE=1 pip install -e .` installs without compiling. Without a C
+compiler, the build falls back to the pure modules by itself. Which modules, and how an edited
+one is kept from running stale, is in `softloop_native.py`.
+
+Every build first removes the libraries an earlier build left in the tree. The stamp is written
+only after the compiler has succeeded, and only when every module and the shared library were
+built. So a failed or partial build can't leave old libraries that look current.
 """
 
 import json
-import os
-import runpy
 from pathlib import Path
 
 from setuptools import setup
+from setuptools.command.build_ext import build_ext
 
 ROOT = Path(__file__).resolve().parent
-native = runpy.run_path(str(ROOT / "softloop_native.py"))
+native = __import__("runpy").run_path(str(ROOT / "softloop_native.py"))
+
+
+def remove_old_build() -> None:
+    for lib in native["built_libraries"]():
+        lib.unlink()
+    native["STAMP"].unlink(missing_ok=True)
+
+
+class BuildExt(build_ext):
+    """build_ext, then the stamp: {"group": shared library, "sources": {path: SHA-256}}."""
+
+    def run(self) -> None:
+        if self.inplace:
+            remove_old_build()
+        for ext in self.extensions:     # else a module that fails to build is copied in from there
+            Path(self.build_lib, self.get_ext_filename(ext.name)).unlink(missing_ok=True)
+        super().run()
+        built = {ext.name: Path(self.get_ext_fullpath(ext.name)) for ext in self.extensions}
+        if not all(path.exists() for path in built.values()):
+            return                     # a module failed (no compiler): the sources will run
+        group = next(path.name for name, path in built.items() if name.endswith("__mypyc"))
+        stamp = {"group": group,
+                 "sources": {p: native["digest"](ROOT / p) for p in native["COMPILED"]}}
+        out = native["STAMP"] if self.inplace else Path(self.build_lib) / "bus" / native["STAMP"].name
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(stamp, indent=1))
 
 
 def ext_modules() -> list:
-    if os.environ.get("SOFTLOOP_PURE"):
+    if native["pure_requested"]():
+        remove_old_build()     # what an earlier build compiled would run again once it is unset
         return []
     try:
         from mypyc.build import mypycify
-    except ImportError:         # a build without mypyc (an offline mirror): the pure modules
+    except ImportError:         # a build without mypyc (--no-build-isolation): the pure modules
         return []
-    sources = native["COMPILED"]
-    native["STAMP"].write_text(json.dumps({p: native["digest"](ROOT / p) for p in sources}, indent=1))
-    extensions = mypycify(["--ignore-missing-imports", *sources], opt_level="3")
+    extensions = mypycify(["--ignore-missing-imports", *native["COMPILED"]], opt_level="3")
     for ext in extensions:
         ext.optional = True     # no C compiler: install the pure modules rather than fail
     return extensions
 
 
-setup(ext_modules=ext_modules())
+setup(ext_modules=ext_modules(), cmdclass={"build_ext": BuildExt})

@@ -1,14 +1,19 @@
 """Which of the emulator's modules are compiled, and when to run their Python source instead.
 
-`pip install -e .` compiles the modules in `COMPILED` with mypyc (setup.py): the same source, run
-2-3x faster (README, "Speed"). A compiled module is a shared library beside its `.py`, and Python
-imports the library first, so an edit to the source would silently not run. The build records
-each compiled source's SHA-256 in `STAMP`; `guard()`, called by `bus`, `firmware_sim` and `plants`
-before any of their modules loads, compares. When any compiled module's source differs from what
-was compiled, or when `SOFTLOOP_PURE` is set in the environment, every module of `COMPILED` is
-loaded from its source. It is all or none, because
-compiled modules call each other's compiled classes directly and cannot mix with interpreted
-copies of them. A stale build says so once, with the command that rebuilds it.
+`pip install -e .` compiles the modules in `COMPILED` with mypyc (setup.py): the same source,
+run 1.5-4 times faster (README, "The compiled build" and "Benchmarks"). A compiled module is a
+shared library beside its `.py`, and Python imports the library first, so an edit to the source
+would silently not run. Once it has compiled, the build records each source's SHA-256 in
+`STAMP`. `guard()` is called by `bus`, `firmware_sim` and `plants` before any of their modules
+loads, and checks the build. Every module of `COMPILED` is then loaded from its source when any
+of these holds:
+- a source differs from what was compiled;
+- a library or the stamp is missing;
+- `SOFTLOOP_PURE` is set in the environment (to anything but empty, 0, false or no).
+
+It is all or none, because compiled modules call each other's compiled classes directly and
+cannot mix with interpreted copies of them. A build that must not run says why, once, with the
+command that rebuilds it.
 
 Standard library only: every layer imports it.
 """
@@ -41,7 +46,8 @@ COMPILED = (
     "plants/strain_gauge.py",
 )
 
-#: written by the build: {source path: SHA-256 of the source that was compiled}
+#: written by the build after it compiled: {"group": the shared library's file name, "sources":
+#: {source path: SHA-256 of the source that was compiled}}
 STAMP = ROOT / "bus" / "_compiled.json"
 
 _MODULES = {p[:-3].replace("/", "."): ROOT / p for p in COMPILED}
@@ -52,7 +58,8 @@ def digest(source: Path) -> str:
     return hashlib.sha256(source.read_bytes()).hexdigest()
 
 
-def _library(source: Path) -> Path | None:
+def library(source: Path) -> Path | None:
+    """The compiled library beside `source`, if there is one."""
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
         lib = source.with_name(source.stem + suffix)
         if lib.exists():
@@ -60,20 +67,42 @@ def _library(source: Path) -> Path | None:
     return None
 
 
-def stale_sources() -> list[str]:
-    """The compiled modules whose source is not the one that was compiled."""
+def built_libraries() -> list[Path]:
+    """Every library a build left: the modules' and the shared one (`*__mypyc*`)."""
+    libs = [lib for s in _MODULES.values() if (lib := library(s)) is not None]
+    return libs + sorted(ROOT.glob("*__mypyc*"))
+
+
+def pure_requested() -> bool:
+    """`SOFTLOOP_PURE` set to anything but empty, 0, false or no."""
+    return os.environ.get("SOFTLOOP_PURE", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def build_problem() -> str | None:
+    """Why the libraries here must not run (None: they may): a source edited since the build,
+    a library missing, no stamp. Nothing built at all is no problem: the sources simply run."""
+    if not built_libraries():
+        return None
     try:
         stamp = json.loads(STAMP.read_text())
-    except (OSError, ValueError):
-        stamp = {}
-    return [path for path, source in zip(COMPILED, _MODULES.values())
-            if _library(source) is not None and stamp.get(path) != digest(source)]
+        group, sources = stamp["group"], stamp["sources"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"the build's stamp ({STAMP.name}) is missing or unreadable"
+    if not (ROOT / group).exists():
+        return f"the shared library {group} is missing"
+    missing = [p for p, s in zip(COMPILED, _MODULES.values()) if library(s) is None]
+    if missing:
+        return f"{missing[0]} has no compiled library"
+    changed = [p for p, s in zip(COMPILED, _MODULES.values()) if sources.get(p) != digest(s)]
+    if changed:
+        return f"{changed[0]}{' and others' if len(changed) > 1 else ''} changed since it was compiled"
+    return None
 
 
 def compiled() -> bool:
     """True when the compiled modules are the ones that run."""
     guard()
-    return not _decided and all(_library(s) is not None for s in _MODULES.values())
+    return not _decided and bool(built_libraries())
 
 
 class _SourceFinder:
@@ -92,12 +121,11 @@ def guard() -> None:
     global _decided
     if _decided is not None:
         return
-    stale = stale_sources()
-    _decided = bool(os.environ.get("SOFTLOOP_PURE")) or bool(stale)
+    problem = None if pure_requested() else build_problem()
+    _decided = pure_requested() or problem is not None
     if not _decided:
         return
-    if stale and not os.environ.get("SOFTLOOP_PURE"):
-        warnings.warn(f"softloop: {stale[0]}{' and others' if len(stale) > 1 else ''} changed since "
-                      "it was compiled: running the Python sources (slower); rebuild with "
-                      "`pip install -e .`", RuntimeWarning, stacklevel=2)
+    if problem is not None:
+        warnings.warn(f"softloop: {problem}: running the Python sources (slower); rebuild with "
+                      "`pip install -e .` (or reinstall the package)", RuntimeWarning, stacklevel=2)
     sys.meta_path.insert(0, _SourceFinder())

@@ -109,7 +109,7 @@ class SkinLink:
                             limit)
                 if self.trace is not None:
                     self.trace({"t_ns": self.t, "kind": "buckling", "robot": self.name, "segment": i + 1,
-                                "load_n": round(load, 3), "limit_n": round(limit, 3)})
+                                "load_n": round(float(load), 3), "limit_n": round(float(limit), 3)})
                 self._buckled.add(i)
         self._buckled &= {i for i, _, _ in near}
 

@@ -25,15 +25,18 @@ needs_build = pytest.mark.skipif(not softloop_native.compiled(),
 #: (every I2C transaction at its virtual instant, the plants' records), every byte the host
 #: receives, and what the host computed
 SCENARIOS = textwrap.dedent("""
-    import hashlib, sys
+    import collections, hashlib
     import softloop_native
     from bus.urlhandler import protocol_softloop
     from firmware_sim.rig import build_rig
     from host.firmata import Firmata
 
-    log = hashlib.sha256()
+    log, kinds = hashlib.sha256(), collections.Counter()
+    def record(r):
+        log.update(repr(sorted(r.items())).encode())
+        kinds[r.get("kind", "i2c")] += 1
     def builder(spec, overrides, seed, sim):
-        rig = build_rig(spec, overrides, seed, sim, trace=lambda r: log.update(repr(sorted(r.items())).encode()))
+        rig = build_rig(spec, overrides, seed, sim, trace=record)
         rig.uno.usb.attach(lambda data: log.update(b"usb %d %s" % (sim.now, bytes(data))))
         return rig
     protocol_softloop.load_rig_builder = lambda: builder
@@ -54,12 +57,13 @@ SCENARIOS = textwrap.dedent("""
     from host.skin_calibration import calibrate as skin_calibrate
     from host.skin_control import track
     from host.skin_learning import kn_mm2_to_n_m2
-    from host.skin_references import step as kappa_step
-    with Firmata.open("softloop://skin-1seg", timeout_s=10) as board:
-        cal = skin_calibrate(board, lab_layouts(1), sensor_repeats=1,
+    from host.skin_references import spiral
+    with Firmata.open("softloop://skin-2seg", timeout_s=10) as board:   # its spiral buckles the top
+        cal = skin_calibrate(board, lab_layouts(2), sensor_repeats=1,
                              sensor_lengths_mm=[95.0, 105.0, 115.0], actuator_lengths_mm=[110.0, 100.0, 90.0])
         skins = [Skin(board, s.layout, s) for s in cal.skins]
-        print(track(board, skins, kappa_step(1.0, 1.0, 2.0), "combined", kb_n_m2=kn_mm2_to_n_m2(60.0)))
+        print(track(board, skins, spiral(8.0), "combined", kb_n_m2=kn_mm2_to_n_m2(60.0)))
+    print("records", sorted(kinds.items()))
     print("trace", log.hexdigest(), "compiled", softloop_native.compiled())
 """)
 
@@ -78,6 +82,7 @@ def test_compiled_runs_are_identical_to_the_sources():
     assert compiled.returncode == 0, compiled.stderr
     assert source.returncode == 0, source.stderr
     assert compiled.stdout.endswith("compiled True\n")
+    assert "('buckling', " in compiled.stdout      # the skin's buckling records are compared too
     assert source.stdout.endswith("compiled False\n")
     def what(out: str) -> str:      # the results' reprs name their reference functions by address
         return re.sub(r" at 0x[0-9a-f]+", "", out.rsplit(" compiled ", 1)[0])
