@@ -8,7 +8,7 @@ would silently not run. Once it has compiled, the build records each source's SH
 loads, and checks the build. Every module of `COMPILED` is then loaded from its source when any
 of these holds:
 - a source differs from what was compiled;
-- a library or the stamp is missing;
+- a library or the stamp is missing, or a library was left by another build;
 - `SOFTLOOP_PURE` is set in the environment (to anything but empty, 0, false or no).
 
 It is all or none, because compiled modules call each other's compiled classes directly and
@@ -25,8 +25,8 @@ import importlib.machinery
 import importlib.util
 import json
 import os
+import logging
 import sys
-import warnings
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -45,6 +45,9 @@ COMPILED = (
     "plants/beam.py", "plants/mckibben.py", "plants/pneumatics.py", "plants/sma.py",
     "plants/strain_gauge.py",
 )
+
+#: the packages whose modules may be compiled
+PACKAGES = ("bus", "firmware_sim", "plants")
 
 #: written by the build after it compiled: {"group": the shared library's file name, "sources":
 #: {source path: SHA-256 of the source that was compiled}}
@@ -67,10 +70,12 @@ def library(source: Path) -> Path | None:
     return None
 
 
-def built_libraries() -> list[Path]:
-    """Every library a build left: the modules' and the shared one (`*__mypyc*`)."""
-    libs = [lib for s in _MODULES.values() if (lib := library(s)) is not None]
-    return libs + sorted(ROOT.glob("*__mypyc*"))
+def built_libraries(root: Path = ROOT) -> list[Path]:
+    """Every library a build left under `root`: any extension module in the packages (one
+    compiled by an earlier build counts too) and the shared one (`*__mypyc*`)."""
+    libs = {lib for package in PACKAGES for suffix in importlib.machinery.EXTENSION_SUFFIXES
+            for lib in (root / package).rglob("*" + suffix)}
+    return sorted(libs | set(root.glob("*__mypyc*")))
 
 
 def pure_requested() -> bool:
@@ -79,10 +84,19 @@ def pure_requested() -> bool:
 
 
 def build_problem() -> str | None:
-    """Why the libraries here must not run (None: they may): a source edited since the build,
-    a library missing, no stamp. Nothing built at all is no problem: the sources simply run."""
-    if not built_libraries():
+    """Why the libraries here must not run (None: they may): a library missing or left by
+    another build, no stamp, a source edited since the build. Nothing built at all is no
+    problem: the sources simply run."""
+    libs = built_libraries()
+    if not libs:
         return None
+    missing = [p for p, s in zip(COMPILED, _MODULES.values()) if library(s) is None]
+    if missing:
+        return f"{missing[0]} has no compiled library (a partial build)"
+    ours = {library(s) for s in _MODULES.values()}
+    strays = [lib for lib in libs if lib not in ours and "__mypyc" not in lib.name]
+    if strays:
+        return f"{strays[0].relative_to(ROOT)} was left by another build"
     try:
         stamp = json.loads(STAMP.read_text())
         group, sources = stamp["group"], stamp["sources"]
@@ -90,10 +104,9 @@ def build_problem() -> str | None:
         return f"the build's stamp ({STAMP.name}) is missing or unreadable"
     if not (ROOT / group).exists():
         return f"the shared library {group} is missing"
-    missing = [p for p, s in zip(COMPILED, _MODULES.values()) if library(s) is None]
-    if missing:
-        return f"{missing[0]} has no compiled library"
-    changed = [p for p, s in zip(COMPILED, _MODULES.values()) if sources.get(p) != digest(s)]
+    if sorted(sources) != sorted(COMPILED):
+        return "the stamp lists other modules than softloop_native.COMPILED"
+    changed = [p for p, s in zip(COMPILED, _MODULES.values()) if sources[p] != digest(s)]
     if changed:
         return f"{changed[0]}{' and others' if len(changed) > 1 else ''} changed since it was compiled"
     return None
@@ -106,13 +119,15 @@ def compiled() -> bool:
 
 
 class _SourceFinder:
-    """Finds the modules of `COMPILED` as their `.py` source, ahead of the path's libraries."""
+    """Finds every module of the packages as its `.py` source, ahead of the path's libraries."""
 
     @staticmethod
     def find_spec(name, path=None, target=None):
-        source = _MODULES.get(name)
-        if source is None:
+        if name.split(".", 1)[0] not in PACKAGES:
             return None
+        source = ROOT.joinpath(*name.split(".")).with_suffix(".py")
+        if not source.is_file():
+            return None                 # a package (its __init__.py) or no such module
         return importlib.util.spec_from_file_location(name, source)
 
 
@@ -126,6 +141,7 @@ def guard() -> None:
     if not _decided:
         return
     if problem is not None:
-        warnings.warn(f"softloop: {problem}: running the Python sources (slower); rebuild with "
-                      "`pip install -e .` (or reinstall the package)", RuntimeWarning, stacklevel=2)
+        logging.getLogger("softloop").warning(
+            "softloop: %s: running the Python sources (slower); rebuild with `pip install -e .` "
+            "(or reinstall the package)", problem)
     sys.meta_path.insert(0, _SourceFinder())
