@@ -1,4 +1,4 @@
-"""Virtual time, buses and endpoints: the emulator's transport layer (stdlib and pyserial only)."""
+"""Virtual time, buses and endpoints: the emulator's transport layer (stdlib, pyserial and mypy_extensions only)."""
 
 import softloop_native
 

@@ -306,9 +306,9 @@ class CapacitiveBoard(I2CTarget):
                  address: object, *, name: str = "capboard", harness: SkinHarness | None = None,
                  circuit: Circuit = CIRCUIT, gain_ic_per_farad: float | None = None,
                  stray_farads: float | None = None, noise_scale: float = 1.0):
+        # `address: object`: whatever a rig passes is checked here, compiled or not
         if isinstance(address, bool) or not isinstance(address, (int, np.integer)) or not 0 <= address <= 0x7F:
             raise ValueError(f"{name}: I2C address must be 7-bit (0..127), got {address!r}")
-        # (`address: object`: whatever a rig passes is checked here, compiled or not)
         self.sim = sim
         self.name = name
         self.address = int(address)

@@ -262,9 +262,9 @@ saturates from PWM 35 (``firmware_sim/sma_driver.py``): ``OPEN_LOOP_STEP_CURRENT
 from __future__ import annotations
 
 import math
-from typing import Any
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -483,6 +483,7 @@ class BeamParams:
     @property
     def bending_stiffness_nm_rad(self) -> float:
         """k_b = 1 / sum(l_i / E_i I_i): relaxed bending stiffness of the span."""
+        # float sums start at 0.0: compiled (softloop_native.py), sum() keeps its start's type
         return 1.0 / sum((l / ei for l, ei in self.segments()), 0.0)
 
     @property

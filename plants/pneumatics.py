@@ -449,6 +449,7 @@ class PneumaticPlant:
 
     def total_mass_kg(self) -> float:
         """All gas in the network (chambers, manifolds and tubes)."""
+        # float sums start at 0.0: compiled (softloop_native.py), sum() keeps its start's type
         return sum(self._mc, 0.0) + sum((self._cm[i] * self._pm[i] for i in range(len(self.channels))), 0.0)
 
     def valve_opening(self, channel: int) -> tuple[float, float]:
