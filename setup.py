@@ -12,13 +12,14 @@ raced build can't leave libraries that look current.
 """
 
 import json
+import runpy
 from pathlib import Path
 
 from setuptools import setup
 from setuptools.command.build_ext import build_ext
 
 ROOT = Path(__file__).resolve().parent
-native = __import__("runpy").run_path(str(ROOT / "softloop_native.py"))
+native = runpy.run_path(str(ROOT / "softloop_native.py"))
 #: the sources as mypyc read them (set by `ext_modules`): a source edited during the long
 #: compile must not be stamped as compiled
 DIGESTS: dict[str, str] = {}
@@ -28,7 +29,7 @@ def remove_libraries(root: Path) -> None:
     """Every library of an earlier build under `root`, and its stamp."""
     for lib in native["built_libraries"](root):
         lib.unlink()
-    (root / "bus" / native["STAMP"].name).unlink(missing_ok=True)
+    native["stamp_path"](root).unlink(missing_ok=True)
 
 
 class BuildExt(build_ext):
@@ -45,7 +46,7 @@ class BuildExt(build_ext):
         if any(native["digest"](ROOT / p) != d for p, d in DIGESTS.items()):
             return                     # edited while compiling: no stamp, so the sources run
         group = next(path.name for name, path in built.items() if name.endswith("__mypyc"))
-        out = native["STAMP"] if self.inplace else Path(self.build_lib) / "bus" / native["STAMP"].name
+        out = native["stamp_path"](ROOT if self.inplace else Path(self.build_lib))
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"group": group, "sources": DIGESTS}, indent=1))
 

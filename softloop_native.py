@@ -49,12 +49,18 @@ COMPILED = (
 #: the packages whose modules may be compiled
 PACKAGES = ("bus", "firmware_sim", "plants")
 
-#: written by the build after it compiled: {"group": the shared library's file name, "sources":
-#: {source path: SHA-256 of the source that was compiled}}
-STAMP = ROOT / "bus" / "_compiled.json"
 
-_MODULES = {p[:-3].replace("/", "."): ROOT / p for p in COMPILED}
-_decided: bool | None = None
+
+def stamp_path(root: Path = ROOT) -> Path:
+    """Where the build writes its stamp under `root`: {"group": the shared library's file name,
+    "sources": {source path: SHA-256 of the source that was compiled}}."""
+    return root / "bus" / "_compiled.json"
+
+
+STAMP = stamp_path()
+
+_SOURCES = {p: ROOT / p for p in COMPILED}
+_run_sources: bool | None = None      # guard()'s decision, once made
 
 
 def digest(source: Path) -> str:
@@ -90,10 +96,10 @@ def build_problem() -> str | None:
     libs = built_libraries()
     if not libs:
         return None
-    missing = [p for p, s in zip(COMPILED, _MODULES.values()) if library(s) is None]
+    missing = [p for p, s in _SOURCES.items() if library(s) is None]
     if missing:
         return f"{missing[0]} has no compiled library (a partial build)"
-    ours = {library(s) for s in _MODULES.values()}
+    ours = {library(s) for s in _SOURCES.values()}
     strays = [lib for lib in libs if lib not in ours and "__mypyc" not in lib.name]
     if strays:
         return f"{strays[0].relative_to(ROOT)} was left by another build"
@@ -106,7 +112,7 @@ def build_problem() -> str | None:
         return f"the shared library {group} is missing"
     if sorted(sources) != sorted(COMPILED):
         return "the stamp lists other modules than softloop_native.COMPILED"
-    changed = [p for p, s in zip(COMPILED, _MODULES.values()) if sources[p] != digest(s)]
+    changed = [p for p, s in _SOURCES.items() if sources[p] != digest(s)]
     if changed:
         return f"{changed[0]}{' and others' if len(changed) > 1 else ''} changed since it was compiled"
     return None
@@ -115,7 +121,7 @@ def build_problem() -> str | None:
 def compiled() -> bool:
     """True when the compiled modules are the ones that run."""
     guard()
-    return not _decided and bool(built_libraries())
+    return not _run_sources and bool(built_libraries())
 
 
 class _SourceFinder:
@@ -133,12 +139,12 @@ class _SourceFinder:
 
 def guard() -> None:
     """Decide once, before the first compiled module loads, whether to run the sources."""
-    global _decided
-    if _decided is not None:
+    global _run_sources
+    if _run_sources is not None:
         return
     problem = None if pure_requested() else build_problem()
-    _decided = pure_requested() or problem is not None
-    if not _decided:
+    _run_sources = pure_requested() or problem is not None
+    if not _run_sources:
         return
     if problem is not None:
         logging.getLogger("softloop").warning(
