@@ -123,7 +123,7 @@ from typing import Callable
 import numpy as np
 from mypy_extensions import mypyc_attr
 
-from bus.clock import US, Event
+from bus.clock import US, Event, Simulator
 from bus.i2c import I2CTarget
 
 log = logging.getLogger(__name__)
@@ -302,7 +302,7 @@ class CapacitiveBoard(I2CTarget):
     responds_to_general_call = False     # GCEN = 0
     stretch_ns = STRETCH_NS
 
-    def __init__(self, sim, sensor_capacitance_f: Callable[[int], float] | None, rng: np.random.Generator,
+    def __init__(self, sim: Simulator, sensor_capacitance_f: Callable[[int], float] | None, rng: np.random.Generator,
                  address: object, *, name: str = "capboard", harness: SkinHarness | None = None,
                  circuit: Circuit = CIRCUIT, gain_ic_per_farad: float | None = None,
                  stray_farads: float | None = None, noise_scale: float = 1.0):
@@ -418,6 +418,7 @@ class CapacitiveBoard(I2CTarget):
             self._restart = True
             m = self._current
             if m.resolved:
+                assert m.t_end is not None              # set when the window resolves
                 self._restart_event = self.sim.call_at(m.t_end, self._restart_tick)
             else:
                 self._restart_event = self.sim.call_at(m.base_end, self._plan_restart)
@@ -429,6 +430,7 @@ class CapacitiveBoard(I2CTarget):
         if m is None:                        # already taken (a peek at this instant): start now
             self._restart_tick()
         else:
+            assert m.t_end is not None                  # its base window is over: resolved
             self._restart_event = self.sim.call_at(m.t_end, self._restart_tick)
 
     def _restart_tick(self) -> None:

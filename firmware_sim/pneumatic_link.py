@@ -23,10 +23,11 @@ plant (`plants/pneumatics.py`). The plant and the boards advance together in tic
 
 from __future__ import annotations
 
-from typing import Protocol, Sequence
+from typing import Sequence
 
 from bus.clock import MS, S, Event, Simulator
 from firmware_sim.pic_regulator import PicRegulator
+from plants.pneumatics import PneumaticPlant
 
 #: longest tick while air flows through a valve; otherwise the plant's own quiet step applies
 MAX_TICK_NS = 2 * MS
@@ -36,17 +37,8 @@ SETTLE_TICKS_AFTER_COMMAND = 1
 APPROACH = 0.75
 
 
-class Plant(Protocol):
-    def command(self, channel: int, inflate_on: bool, release_on: bool) -> None: ...
-    def step(self, dt_s: float) -> None: ...
-    def port_pressure_pa(self, channel: int) -> float: ...
-    def active(self) -> bool: ...
-    def flowing(self) -> bool: ...
-    def max_quiet_step_s(self) -> float: ...
-
-
 class PneumaticLink:
-    def __init__(self, sim: Simulator, plant: Plant, boards: Sequence[PicRegulator],
+    def __init__(self, sim: Simulator, plant: PneumaticPlant, boards: Sequence[PicRegulator],
                  channels: Sequence[int] | None = None):
         self.sim = sim
         self.plant = plant

@@ -285,7 +285,7 @@ def _tube(consts: tuple[float, float], p1: float, p2: float) -> tuple[float, flo
     if dp == 0.0:
         return 0.0, kl * s
     adp = dp if dp > 0.0 else -dp
-    qt = kt * (s * adp) ** 0.5714285714285714
+    qt = kt * math.pow(s * adp, 0.5714285714285714)
     if dp > 0.0:
         if qt < ql:
             return qt, 0.5714285714285714 * qt / adp
@@ -531,7 +531,7 @@ class PneumaticPlant:
             v_new = self._volume(k)
             if v_new != v_old:
                 iso = self._ha[k] == math.inf
-                self._pc[k] *= (v_old / v_new) ** (1.0 if iso else self._g)
+                self._pc[k] *= math.pow(v_old / v_new, 1.0 if iso else self._g)
             ch._set_state(self._pc[k] - self._patm, self._len[k])
             self._frozen[k] = False
         self._quiet = False
@@ -573,7 +573,7 @@ class PneumaticPlant:
                 return True
         return False
 
-    def _ramping(self, channels) -> bool:
+    def _ramping(self, channels: tuple[int, ...]) -> bool:
         for i in channels:
             if self._s_in[i] != (1.0 if self._on_in[i] else 0.0):
                 return True
@@ -807,7 +807,8 @@ class PneumaticPlant:
                 sjb = 0.0
                 qsum = 0.0  # explicit net mass flow into the chamber
                 if not single:
-                    lin = []
+                    # (feed, alpha, beta, qt, gp, qin, ain, qout, aout) of each manifold
+                    lin: list[tuple[int, float, float, float, float, float, float, float, float]] = []
                 for i in feeds:
                     pmi = pm_l[i]
                     (kin, b_in, ib_in, phil_in, kout, b_out, ib_out, phil_out,
@@ -924,7 +925,7 @@ class PneumaticPlant:
                     sp = pmi + p
                     if dp > 0.0:
                         qt = tkl * sp * dp
-                        qb = tkt * (sp * dp) ** 0.5714285714285714
+                        qb = tkt * math.pow(sp * dp, 0.5714285714285714)
                         if qb < qt:
                             qt = qb
                             gp = 0.5714285714285714 * qb / dp
@@ -932,7 +933,7 @@ class PneumaticPlant:
                             gp = tkl * sp
                     elif dp < 0.0:
                         qt = tkl * sp * dp
-                        qb = tkt * (-sp * dp) ** 0.5714285714285714
+                        qb = tkt * math.pow(-sp * dp, 0.5714285714285714)
                         if qb < -qt:
                             qt = -qb
                             gp = -0.5714285714285714 * qb / dp
