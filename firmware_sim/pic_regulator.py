@@ -153,6 +153,31 @@ def adc_code(volts: float, vref: float = 5.0) -> int:
     return 0 if code < 0 else 1023 if code > 1023 else code
 
 
+class _Ramp:
+    """The port pressure of one `PicRegulator.advance` interval, moving linearly from `p0_pa` at
+    `t0_ns` to `p1_pa` at `t_end_ns`, as the 10-bit code the firmware reads at its sample
+    `t_first_ns + i * period_ns`: the sensor's transfer and the conversion (`reading`) inlined with
+    the same floating-point operations, as this runs at every pneumatic tick."""
+
+    def __init__(self, sensor: AsdxSensor, t0_ns: int, t_end_ns: int, p0_pa: float, p1_pa: float,
+                 t_first_ns: int, period_ns: int):
+        self.gain, self.off, self.p_min, self.v_zero = sensor._gain, sensor.offset_pa, sensor._p_min, sensor._v_zero
+        self.v_lo, self.v_hi = sensor._v_lo, sensor._v_hi
+        self.t0, self.span, self.t_first, self.period = t0_ns, t_end_ns - t0_ns, t_first_ns, period_ns
+        self.p0, self.dp, self.p1 = p0_pa, p1_pa - p0_pa, p1_pa
+
+    def code_of(self, p: float) -> int:
+        v = self.gain * (p + self.off - self.p_min) + self.v_zero
+        v_lo, v_hi = self.v_lo, self.v_hi
+        c = int((v_lo if v < v_lo else v_hi if v > v_hi else v) / 5.0 * 1024.0)
+        return 0 if c < 0 else 1023 if c > 1023 else c
+
+    def code_at(self, i: int) -> int:
+        span = self.span
+        p = self.p1 if span <= 0 else self.p0 + self.dp * (self.t_first + i * self.period - self.t0) / span
+        return self.code_of(p)
+
+
 class PicRegulator(I2CTarget):
     """One regulator board: register file on the bus, firmware loop, sensor, valve outputs."""
 
@@ -357,16 +382,9 @@ class PicRegulator(I2CTarget):
                 log.warning("%s: watchdog reset after a stall of more than %.1f s", self.name,
                             (self.profile.watchdog_ns or 0) / S)   # set whenever it fired
                 self._boot(t)
-        span = t_end_ns - t0_ns
+        ramp = _Ramp(self.sensor, t0_ns, t_end_ns, p0_pa, p1_pa, t, period)
+        code_end = ramp.code_of(p1_pa)
         dp = p1_pa - p0_pa
-        # the sensor's transfer and the 10-bit conversion (`reading`), inlined with the same
-        # floating-point operations: this runs at every pneumatic tick
-        sensor = self.sensor
-        gain, off, p_min, v_zero = sensor._gain, sensor.offset_pa, sensor._p_min, sensor._v_zero
-        v_lo, v_hi = sensor._v_lo, sensor._v_hi
-        v = gain * (p1_pa + off - p_min) + v_zero
-        code_end = int((v_lo if v < v_lo else v_hi if v > v_hi else v) / 5.0 * 1024.0)
-        code_end = 0 if code_end < 0 else 1023 if code_end > 1023 else code_end
         regs = self.regs
         if dp == 0.0 and self._fixed_point == (code_end, self.state, bytes(regs[16:23])):
             # the last interval ended on a reading at which an iteration changes nothing, and
@@ -378,12 +396,6 @@ class PicRegulator(I2CTarget):
         n_last = (t_end_ns - t) // period          # samples t + i * period, i = 0 .. n_last
         t_first = t
 
-        def code_at(i: int) -> int:                 # reading() at sample i, inlined
-            p = p1_pa if span <= 0 else p0_pa + dp * (t_first + i * period - t0_ns) / span
-            v = gain * (p + off - p_min) + v_zero
-            c = int((v_lo if v < v_lo else v_hi if v > v_hi else v) / 5.0 * 1024.0)
-            return 0 if c < 0 else 1023 if c > 1023 else c
-
         # The pressure moves monotonically, so the readings do, and the readings at which the state
         # persists form one interval (`stay_range`): a run of samples inside it only rewrites
         # ADRESH/ADRESL, so of such a run only the last sample need be iterated. The first sample
@@ -392,9 +404,9 @@ class PicRegulator(I2CTarget):
         while i <= n_last:
             lo_code, hi_code = self.stay_range()
             lo_code, hi_code = 4 * lo_code, 4 * hi_code + 3
-            c = code_at(i)
+            c = ramp.code_at(i)
             if lo_code <= c <= hi_code:
-                last = c if i == n_last else code_at(n_last)
+                last = c if i == n_last else ramp.code_at(n_last)
                 if lo_code <= last <= hi_code:
                     # no more switching: iterating at the final reading again changes nothing but
                     # ADRESH/ADRESL (`iterate` at a reading inside the stay range, inlined)
@@ -410,11 +422,11 @@ class PicRegulator(I2CTarget):
                 lo, hi = i, n_last                  # the state persists at lo, leaves it at hi
                 while hi - lo > 1:
                     mid = (lo + hi) // 2
-                    if lo_code <= code_at(mid) <= hi_code:
+                    if lo_code <= ramp.code_at(mid) <= hi_code:
                         lo = mid
                     else:
                         hi = mid
-                i, c = hi, code_at(hi)
+                i, c = hi, ramp.code_at(hi)
             self.sample_ns = t_first + i * period   # a switching sample
             self.iterate(c)
             i += 1

@@ -23,6 +23,7 @@ plant (`plants/pneumatics.py`). The plant and the boards advance together in tic
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 from bus.clock import MS, S, Event, Simulator
@@ -142,7 +143,8 @@ class PneumaticLink:
 
     def _next_tick_ns(self, now: int) -> int | None:
         moving = self.plant.active()
-        best: float | None = None
+        best = math.inf      # the nearest need of the boards counted (`counted`)
+        counted = False
         t_board = self._t_board
         xs = self._x
         for i, b in enumerate(self.boards):
@@ -161,11 +163,13 @@ class PneumaticLink:
                     continue
                 else:
                     need = max(b.next_sample_ns - now, self._time_to_threshold(i, lo, hi))
-            best = need if best is None or need < best else best
+            if not counted or need < best:
+                best = need
+            counted = True
         cap = MAX_TICK_NS
         if not self.plant.flowing():
             cap = max(cap, int(self.plant.max_quiet_step_s() * S))
-        if best is None:
+        if not counted:
             return None if not moving else cap
         if self._recent_command:
             best = min(best, self.fast_tick_ns)

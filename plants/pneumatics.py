@@ -723,6 +723,7 @@ class PneumaticPlant:
 
     def _advance(self, n: int, h: float) -> None:
         """``n`` linearly implicit substeps of ``h`` seconds (see the module docstring)."""
+        # (list items are updated as x[i] = x[i] + y: compiled, x[i] += y is a generic object add)
         R = self._R
         T = self._T
         g = self._g
@@ -751,7 +752,6 @@ class PneumaticPlant:
         load_l = self._load
         kleak_l = self._kleak
         bleak_l = self._bleak
-        sqrt = math.sqrt
         inf = math.inf
         frozen = self._frozen
         rate_l = self._rate
@@ -854,7 +854,7 @@ class PneumaticPlant:
                                 q = kk * pu
                             elif r <= LAMINAR_RATIO:
                                 z = (r - b_in) * ib_in
-                                ph = sqrt(1.0 - z * z)
+                                ph = math.sqrt(1.0 - z * z)
                                 q = kk * pu * ph
                                 a -= kk * z * ib_in / ph
                             else:
@@ -905,7 +905,7 @@ class PneumaticPlant:
                                 a -= kk
                             elif r <= LAMINAR_RATIO:
                                 z = (r - b_out) * ib_out
-                                ph = sqrt(1.0 - z * z)
+                                ph = math.sqrt(1.0 - z * z)
                                 dph = -z * ib_out / ph
                                 q = kk * pmi * ph
                                 a -= kk * (ph - r * dph)
@@ -961,7 +961,7 @@ class PneumaticPlant:
                 kl = kl_leak
                 if kl > 0.0 and p != patm:
                     if p > patm:
-                        ql, dql, _ = _orifice(kl * sqrt(T / tk), b_leak, p, patm)
+                        ql, dql, _ = _orifice(kl * math.sqrt(T / tk), b_leak, p, patm)
                         w = gR * tk
                     else:
                         ql, _, dqd = _orifice(kl, b_leak, patm, p)
@@ -974,7 +974,7 @@ class PneumaticPlant:
                 # ---- wall heat and the chamber solve
                 if ha_at != length and hwall != inf:
                     if abs(ha_at - length) > 1e-4:
-                        dw = bthr * sqrt(1.0 - (length / bthr) ** 2) / (math.pi * turns)
+                        dw = bthr * math.sqrt(1.0 - (length / bthr) ** 2) / (math.pi * turns)
                         ha = hwall * math.pi * dw * length
                         ha_at = length
                 pvl = p * vl
@@ -998,13 +998,13 @@ class PneumaticPlant:
                     dpc = (h * (phi + sja) - g * pvl * lam0) / (v - g * pvl * lam1 - h * (jc + sjb))
                 # ---- update
                 dm = -(ql + dql * dpc)
-                leaked[k] += h * (ql + dql * dpc)
+                leaked[k] = leaked[k] + h * (ql + dql * dpc)
                 if single:
                     dpm = alpha + beta * dpc
-                    pm_l[i] += dpm
+                    pm_l[i] = pm_l[i] + dpm
                     dm += qt + gp * (dpm - dpc)
-                    supplied[i] += h * (qin + ain * dpm)
-                    vented[i] += h * (qout - aout * dpm)
+                    supplied[i] = supplied[i] + h * (qin + ain * dpm)
+                    vented[i] = vented[i] + h * (qout - aout * dpm)
                     if dpm < 0.0:
                         dpm = -dpm
                     if dpm > rk:
@@ -1012,10 +1012,10 @@ class PneumaticPlant:
                 else:
                     for i, al, be, q, gg, q_in, a_in, q_out, a_out in lin:
                         dpm = al + be * dpc
-                        pm_l[i] += dpm
+                        pm_l[i] = pm_l[i] + dpm
                         dm += q + gg * (dpm - dpc)
-                        supplied[i] += h * (q_in + a_in * dpm)
-                        vented[i] += h * (q_out - a_out * dpm)
+                        supplied[i] = supplied[i] + h * (q_in + a_in * dpm)
+                        vented[i] = vented[i] + h * (q_out - a_out * dpm)
                         if dpm < 0.0:
                             dpm = -dpm
                         if dpm > rk:

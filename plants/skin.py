@@ -237,7 +237,7 @@ class SkinParams:
 _NODES_TOP = np.append(GL_NODES, 1.0)
 
 
-def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_NODES):
+def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_NODES, winds=None):
     """Deformed curves of interfaces (vectorised). Shapes: segment arrays (S,), interface arrays
     (S, M). Returns (lengths (S, M), end offset (S, M, 3), end tangent (S, M, 3), Theta (S,)) with the
     vectors in the *tip basis rotated back by the bend*: components along (d_tip, b_tip, t_tip), the
@@ -247,7 +247,7 @@ def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_N
     The arc's (1 - cos theta) / kappa and sin theta / kappa are taken as 2 sin^2(theta/2) / kappa' and
     sin theta / kappa' with theta = kappa' sigma, kappa' = kappa + 1e-300: the same numbers for any
     kappa > 1e-290, and the straight segment's limits (0 and sigma) at kappa = 0, with no cancellation
-    at small curvature."""
+    at small curvature. ``winds``: whether any beta0 is non-zero, if the caller knows (saves a test)."""
     ks = (np.asarray(kappa, float) + 1e-300)[:, None, None]
     phi_ = np.asarray(phi, float)[:, None, None]
     lam_ = np.asarray(lam, float)[:, None, None]
@@ -259,7 +259,7 @@ def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_N
     sh = np.sin(0.5 * th)
     A = (2.0 / ks) * sh * sh  # (1 - cos th) / kappa
     rho_ = rho[:, :, None]
-    winds = beta0.any()
+    winds = bool(beta0.any()) if winds is None else winds
     b0 = beta0[:, :, None]
     psi = beta1[:, :, None] - phi_
     if winds:
@@ -286,7 +286,10 @@ def curve_geometry(kappa, phi, lam, alpha, length, rho, beta0, beta1, nodes=GL_N
     cT, sT = ct[:, :, q], st[:, :, q]
     tx, ty, tz = dd[:, :, q], db[:, :, q], d3[:, :, q]
     inv = 1.0 / speed[:, :, q]
-    tang = np.stack(((tx * cT - tz * sT) * inv, ty * inv, (tx * sT + tz * cT) * inv), axis=-1)
+    tang = np.empty(tx.shape + (3,))
+    tang[..., 0] = (tx * cT - tz * sT) * inv
+    tang[..., 1] = ty * inv
+    tang[..., 2] = (tx * sT + tz * cT) * inv
     off = np.zeros(tang.shape)
     off[..., 0] = ud[:, :, -1]
     off[..., 1] = ub[:, :, -1]

@@ -190,6 +190,7 @@ class SkinRobot:
         if self._split:
             self._rho = np.concatenate((self._rho, rho_a), axis=1)
         self._b0 = np.array([[i.beta0_rad_m for i in sk.interfaces] for sk in params.skins])
+        self._winds = bool(self._b0.any())  # twisting skins: curves that wind round the segment
         self._b1 = np.array([[i.beta1_rad for i in sk.interfaces] for sk in params.skins])
         if self._split:
             self._b0 = np.concatenate((self._b0, self._b0), axis=1)
@@ -334,6 +335,7 @@ class SkinRobot:
         self._thr = np.tile(self.RELINEARISE_DQ, S)
         self._tol = np.tile(self.TOL, S)
         self._caps = None
+        self._buckling_memo: tuple = (None, None, [])  # (evaluation, fraction, buckling())
         # where the linearisation's pieces go: q_pred's rows of each actuator's tension, output rows
         # (scaled state change, actuator lengths, sensor lengths) of each interface length
         act_seg = self._act_index // M
@@ -351,6 +353,10 @@ class SkinRobot:
         self._itf_act[self._act_index, np.arange(na)] = 1.0
         self._wc_rows = n + na + self._circ_n
         self._wc_cols = 4 * self._c_seg + 2
+        # the pressure limits' rows of ``_linearise``'s Z: dp (upper limit) and -dp (lower limit)
+        self._lim_rows = n + n_out + np.arange(2 * na)
+        self._lim_cols = np.tile(np.arange(na), 2)
+        self._lim_sign = np.repeat([1.0, -1.0], na)
         self._wq0 = np.zeros((n_out, n))
         self._wq0[:n] = np.diag(1.0 / self._thr)
         self._eval_dt = params.evaluation_interval_s
@@ -496,9 +502,11 @@ class SkinRobot:
             fc, fp = ev["r0"] / tau, Jp / tau
             oc, op = np.zeros(Wq.shape[0]), Wp
         # everything affine in (dp, dp^2), dp = p - p0; the limits' rows are dp - hi and lo - dp
-        eye = np.eye(na)
+        no = Wq.shape[0]
         zc = np.concatenate((fc, oc + out0, -hi, lo))
-        Z = np.vstack((fp, op, np.hstack((eye, 0.0 * eye)), np.hstack((-eye, 0.0 * eye))))
+        Z = np.zeros((n + no + 2 * na, 2 * na), dtype=np.result_type(fp, op))
+        Z[:n], Z[n:n + no] = fp, op
+        Z[self._lim_rows, self._lim_cols] = self._lim_sign
         # ... rewritten in (p, p^2), which saves forming p - p0 at every pressure change:
         # Z1 dp + Z2 dp^2 = (Z1 - 2 Z2 p0) p + Z2 p^2 + (Z2 p0^2 - Z1 p0)
         p0 = ev["p"][ai]
@@ -605,10 +613,12 @@ class SkinRobot:
         self._settled = False
 
     def _rows(self, B: int):
-        """Interface placement tiled for a batch of B states (cached per B)."""
+        """Interface placement tiled for a batch of B states, and a compliance matrix per state whose
+        phi-dependent entries each evaluation writes (cached per B)."""
         r = self._rows_cache.get(B)
         if r is None:
-            r = (np.tile(self._rho, (B, 1)), np.tile(self._b0, (B, 1)), np.tile(self._b1, (B, 1)), np.tile(self._l, B))
+            r = (np.tile(self._rho, (B, 1)), np.tile(self._b0, (B, 1)), np.tile(self._b1, (B, 1)), np.tile(self._l, B),
+                 np.tile(self._c_template, (B, 1, 1, 1)))
             self._rows_cache[B] = r
         return r
 
@@ -626,8 +636,9 @@ class SkinRobot:
         k1, k2, lam, alpha = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
         kappa = np.hypot(k1, k2)
         phi = np.arctan2(k2, k1)
-        rho, b0, b1, lrow = self._rows(B)
-        L, off, tang, Th = curve_geometry(kappa.ravel(), phi.ravel(), lam.ravel(), alpha.ravel(), lrow, rho, b0, b1)
+        rho, b0, b1, lrow, C = self._rows(B)
+        L, off, tang, Th = curve_geometry(kappa.ravel(), phi.ravel(), lam.ravel(), alpha.ravel(), lrow, rho, b0, b1,
+                                          winds=self._winds)
         M2 = 2 * M if self._split else M
         L = L.reshape(B, S, M2)
         # loads of a unit tension on the top cap, top-section axes (d, b, t): F = -t, M = off x F;
@@ -635,7 +646,11 @@ class SkinRobot:
         tg = tang.reshape(B, S, M2, 3)
         ud, ub = off[..., 0].reshape(B, S, M2), off[..., 1].reshape(B, S, M2)
         tx, ty, tz = tg[..., 0], tg[..., 1], tg[..., 2]
-        unit = np.stack((-ub * tz, ud * tz, ub * tx - ud * ty, -tz), axis=-1)  # (B, S, M2, 4)
+        unit = np.empty(tz.shape + (4,))  # (B, S, M2, 4)
+        unit[..., 0] = -ub * tz
+        unit[..., 1] = ud * tz
+        unit[..., 2] = ub * tx - ud * ty
+        unit[..., 3] = -tz
         if self._split:  # the pairs' (sensors') curves, then the actuators'
             Ls, L = L[..., :M], L[..., M:]
             unit_s, unit = unit[..., :M, :], unit[..., M:, :]
@@ -675,7 +690,6 @@ class SkinRobot:
         if self._has_gravity:
             loads += self._gravity(kappa, phi, lam, alpha, Th.reshape(B, S))
         # compliance, eq. 8.19, as a linear map of (M_d, M_b, M_t, F_t) in each segment's bending plane
-        C = np.tile(self._c_template, (B, 1, 1, 1))
         ikb = 1.0 / self._kb
         cpk, spk = np.cos(phi) * ikb, np.sin(phi) * ikb
         C[..., 0, 0], C[..., 1, 0], C[..., 0, 1], C[..., 1, 1] = spk, cpk, -cpk, spk
@@ -752,7 +766,10 @@ class SkinRobot:
         eps = np.exp(1j * (phi + alpha))
         c, s_ = eps.real, eps.imag
         # top-section axes (columns d, b, t) in the segment's base frame: Rz(phi + alpha) Ry(Theta)
-        Rl = np.stack((cT * c, -s_, sT * c, cT * s_, c, sT * s_, -sT, np.zeros_like(cT), cT), axis=-1).reshape(B, S, 3, 3)
+        Rl = np.empty((B, S, 3, 3))
+        Rl[..., 0, 0], Rl[..., 0, 1], Rl[..., 0, 2] = cT * c, -s_, sT * c
+        Rl[..., 1, 0], Rl[..., 1, 1], Rl[..., 1, 2] = cT * s_, c, sT * s_
+        Rl[..., 2, 0], Rl[..., 2, 1], Rl[..., 2, 2] = -sT, 0.0, cT
         t = Rl[..., :, 2]
         pts = np.empty((B, S, 4, 3))  # tip of the cylinder, centroid, top cap, next segment's origin
         pts[..., 0, 0], pts[..., 0, 1], pts[..., 0, 2] = A * c, A * s_, self._caplen + sT / ks
@@ -762,7 +779,8 @@ class SkinRobot:
         bot = np.zeros((B, S, 3))  # bottom cap
         bot[..., 2] = self._halfcap[:, 0]
         # the own weight's averaged moment arm, a free vector (int (2u - 1) du = 0: no origin)
-        own = np.stack((own_xy.real, own_xy.imag, own_z), axis=-1)
+        own = np.empty((B, S, 3))
+        own[..., 0], own[..., 1], own[..., 2] = own_xy.real, own_xy.imag, own_z
         ax = Rl.copy()
         if S > 1:
             cp, sp = np.cos(phi), np.sin(phi)
@@ -780,7 +798,12 @@ class SkinRobot:
         tip, cen, top = pts[..., 0, :], pts[..., 1, :], pts[..., 2, :]
         mc, me = self._mcap[:, None], self._mel[:, None]
         first = mc * (bot + top) + me * cen  # first moment of each segment's caps and elastomer
-        above = np.cumsum(first[:, ::-1], axis=1)[:, ::-1] - first
+        above = np.empty_like(first)  # of everything above each segment: the sum from the top down
+        acc = first[:, S - 1]
+        above[:, S - 1] = acc - first[:, S - 1]
+        for i in range(S - 2, -1, -1):
+            acc = acc + first[:, i]
+            above[:, i] = acc - first[:, i]
         r = above + mc * top - cen * self._m_above[:, None] + own * me
         out = np.empty((B, S, 4))
         out[..., :3] = ((r @ self._g_cross)[..., None, :] @ ax)[..., 0, :]  # r x g along the top axes
@@ -936,8 +959,12 @@ class SkinRobot:
         """(segment index, compressive load N, Timoshenko buckling force N) of each segment whose
         compressive load exceeds `fraction` of the buckling force (eq. 8.31), at the last evaluation
         of the loads."""
-        fb = self._fb
-        return [(i, -f, fb[i]) for i, f in enumerate(self._ev["axial"]) if -f > fraction * fb[i]]
+        ev = self._ev
+        memo = self._buckling_memo
+        if memo[0] is not ev or memo[1] != fraction:  # the loads change only at an evaluation
+            fb = self._fb
+            self._buckling_memo = (ev, fraction, [(i, -f, fb[i]) for i, f in enumerate(ev["axial"]) if -f > fraction * fb[i]])
+        return list(self._buckling_memo[2])
 
     def buckling_warnings(self) -> list[str]:
         """`buckling()` as one line per segment."""
