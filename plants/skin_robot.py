@@ -80,15 +80,22 @@ elementwise product and one small matrix-vector product, and a pressure change o
 (actuator and sensor lengths) are affine in the same coordinates and are those of the current state.
 The loads are evaluated again after ``evaluation_interval_s`` (200 ms), or sooner when the state has
 moved by ``RELINEARISE_DQ`` (0.15 m^-1), an actuator's pressure by ``RELINEARISE_DP_PA`` (2 psi), or
-an actuator's force reaches zero (where eq. 8.6 is clipped). A step whose pressures equal the last
-ones and whose state has converged (|q_pred - q| below tolerance at an evaluation) costs nothing.
+an actuator's force reaches zero (where eq. 8.6 is clipped). When only the pressures forced it and
+the state is still within half of ``RELINEARISE_DQ`` of the last evaluation's, that evaluation's
+geometry (curves, weights, compliance: the state's part, ``_geometry``) is kept and only the
+interface balance and the loads are redone (``_relinearise_pressures``, about half the cost): the
+regulators' bang-bang sawtooth (~6 kPa at ~50 Hz) carries a nearly slack McKibben across its kink
+every cycle, which on the host's spiral forced half of all evaluations. A step whose pressures equal
+the last ones and whose state has converged (|q_pred - q| below tolerance at an evaluation) costs
+nothing.
 Against RK4 on the exact loads (tests/plants/test_skin_robot.py, tests/benchmarks/bench_skin_plant.py)
 the curvatures stay within ~0.005 m^-1 and the lengths within ~0.08 mm under pressures sweeping
 0-25 psi in 3 s, within 0.002 m^-1 and 0.01 mm along the host's spiral. The largest of these come
 from an evaluation that lands where an actuator's force is at its clip: the forward differences of
 the Jacobian then straddle the kink, and the linearisation is off until the next evaluation (on
 skin-2seg's eight-curve sweep, 0.0024 m^-1 and 0.056 mm for ~50 ms, against 0.0008 and 0.016 mm
-elsewhere).
+elsewhere). Under pressures with the regulators' sawtooth on them, keeping the geometry moves the
+largest curvature error from 0.0029 to 0.0039 m^-1 over 5 s (lengths unchanged, 0.065 mm).
 
 Buckling (eq. 8.31) is checked against the compressive axial load of each segment and *reported*; the
 plant does not buckle. (A skin's tension follows the surface, which is not an Euler load; the check is
@@ -167,6 +174,14 @@ class SkinRobot:
     """Pressure change of an actuator since the last evaluation after which the loads are evaluated
     again (the tensions are expanded to second order in the pressures, the cross terms with the state
     are left out)."""
+    PRESSURE_ONLY_DQ = 0.5
+    """Fraction of ``RELINEARISE_DQ`` within which the state must still be when a pressure change
+    forces an evaluation, for that evaluation to keep the state's expansion and reuse its geometry
+    (``_relinearise_pressures``). Past it the loads are evaluated at the present state: expanding
+    the state further away errs by its square, and an actuator that went slack by the motion alone
+    would keep the branch it had at the expansion (without this bound the fast path errs 7x more
+    against RK4 on the 8-curve sweep of tests/plants/test_skin_robot.py). At 0.5, 300 of the ~700
+    evaluations of the host's spiral keep the geometry, at 0.25 160."""
     MODAL_COND_MAX = 1e6
     """Largest entry of the inverse of the (unit-column) eigenvector matrix of the linearised dynamics,
     about its condition number, for the modal closed form; past it (near-defective modes) each step
@@ -321,6 +336,7 @@ class SkinRobot:
         # state --------------------------------------------------------------------------
         self.time_s = 0.0
         self.evaluations = 0  # of the loads (``_evaluate``): the plant's cost
+        self.pressure_evaluations = 0  # of those, on the last one's geometry (``_relinearise_pressures``)
         self._q = np.tile(np.array([0.0, 0.0, 1.0, 0.0]), (S, 1))
         self._p_itf = np.zeros(S * M)
         self._p_act = np.zeros(self.n_actuators)
@@ -362,6 +378,7 @@ class SkinRobot:
         self._eval_dt = params.evaluation_interval_s
         self._since_eval = 0.0
         self._need_eval = True
+        self._need_geometry = True  # the next evaluation must be at the current state (not only new pressures)
         self._lin = False
         self._settled = False
         self.equilibrate()
@@ -396,7 +413,11 @@ class SkinRobot:
             self.equilibrate()
             return
         while dt_s > 0.0:
-            if self._need_eval or self._since_eval >= self._eval_dt - 1e-9:
+            if self._since_eval >= self._eval_dt - 1e-9:
+                self._need_geometry = True
+            if self._need_eval and not self._need_geometry and self._near_expansion():
+                self._relinearise_pressures()
+            elif self._need_eval or self._need_geometry:
                 q = self._current_q()
                 ev = self._evaluate(q, jacobian=True)
                 self._q = q
@@ -428,7 +449,7 @@ class SkinRobot:
         self._caps = None
         d = out[:n]
         if d @ d > 1.0:  # the state change, scaled by RELINEARISE_DQ: its norm
-            self._need_eval = True
+            self._need_eval = self._need_geometry = True
 
     def _current_q(self) -> np.ndarray:
         """The state now: the last evaluation's plus the linearised motion since."""
@@ -494,7 +515,7 @@ class SkinRobot:
             Vi = np.full((n, n), np.inf)
         if np.abs(Vi).max() < self.MODAL_COND_MAX and np.abs(lam).min() > 1e-9 / tau:
             d = -1.0 / (tau * lam)
-            self._lam, self._Wy, self._y = lam, Wq @ V, np.zeros(n, complex)
+            self._lam, self._Wy, self._y, self._Vi = lam, Wq @ V, np.zeros(n, complex), Vi
             fc, fp = d * (Vi @ ev["r0"]), d[:, None] * (Vi @ Jp)
             oc, op = self._Wy @ fc, self._Wy @ fp + Wp  # outputs at w = 0: z = z*
         else:
@@ -519,10 +540,35 @@ class SkinRobot:
         self._u[:na] = np.maximum(self._p_act, 0.0)
         self._h = None
         self._lin = True
-        self._need_eval = False
+        self._need_eval = self._need_geometry = False
         self._since_eval = 0.0
         self._ys = np.zeros(n, complex)  # at q0: z = 0, so w = -z*
         self._set_forcing()
+
+    def _near_expansion(self) -> bool:
+        """The state has moved less than ``PRESSURE_ONLY_DQ`` of ``RELINEARISE_DQ`` since the last
+        evaluation of the geometry."""
+        d = self._outvec()[:self._n]
+        return bool(d @ d < self.PRESSURE_ONLY_DQ ** 2)
+
+    def _relinearise_pressures(self) -> None:
+        """The pressures left the range of the last linearisation (+-RELINEARISE_DP_PA, or past an
+        actuator's kink) while the state stayed within its own: the loads again at the same state q0
+        with the new pressures, on that evaluation's geometry (``_geometry``: the curves, the weights
+        and the compliance do not depend on the pressures), linearised anew, and the motion carried on
+        from where it has got to (its deviation from q0). Costs about half an evaluation; the state's
+        expansion keeps its age (``evaluation_interval_s``) and range (``RELINEARISE_DQ``)."""
+        y = (self._current_q() - self._q0).reshape(-1)
+        since = self._since_eval
+        self.pressure_evaluations += 1
+        self._linearise(self._loads(self._ev["geometry"]))
+        self._since_eval = since
+        if self._lam is not None:   # modal coordinates: z = V^-1 y, held as w = z - z*
+            self._y = self._y + self._Vi @ y
+        else:
+            self._y = y
+        self._outv = None
+        self._caps = None
 
     def _set_forcing(self) -> None:
         """Modal equilibrium z* (the deviation w keeps its value: the state is continuous), the
@@ -609,7 +655,7 @@ class SkinRobot:
                 lh[:, k] = self._circumferential_exact(np.full(self._S, lam[k]))[0]
             self._c_table = lh
         self._fs_prev = None
-        self._need_eval = True  # the next step evaluates the loads with the new natural lengths
+        self._need_eval = self._need_geometry = True  # the next step evaluates with the new natural lengths
         self._settled = False
 
     def _rows(self, B: int):
@@ -629,8 +675,13 @@ class SkinRobot:
         interface balance (eq. 8.11) is solved at q only; at the moved states the tensions follow its
         derivative, dT/dL = k_int T' / (k_int + T') (T' = dT/dl_e), exact to first order, which is all a
         derivative needs."""
-        S, M, n = self._S, self._M, self._n
-        self.evaluations += 1
+        return self._loads(self._geometry(q, jacobian))
+
+    def _geometry(self, q: np.ndarray, jacobian: bool) -> dict:
+        """What of ``_evaluate`` depends on the state alone (the batch's curves, the loads of a unit
+        tension, the substrate and the weights, the compliance), so that a pressure change can reuse
+        it (``step``)."""
+        S, M = self._S, self._M
         Q = q[None] + self._fd_dq if jacobian else q[None]
         B = Q.shape[0]
         k1, k2, lam, alpha = Q[..., 0], Q[..., 1], Q[..., 2], Q[..., 3]
@@ -657,6 +708,27 @@ class SkinRobot:
             d0 = (Ls[0] - L[0]).reshape(-1)  # the sensor's curve is longer than the actuator's by d0
         else:
             d0 = None
+        g = {"q": q.copy(), "jacobian": jacobian, "L": L, "unit": unit, "d0": d0, "lam": lam}
+        if self._split:
+            g.update(Ls=Ls, unit_s=unit_s)
+        # substrate, eq. 8.3c (fabric does not push)
+        g["substrate"] = self._k3 * np.maximum(0.0, lam * self._l - self._lsub)
+        g["gravity"] = self._gravity(kappa, phi, lam, alpha, Th.reshape(B, S)) if self._has_gravity else None
+        # compliance, eq. 8.19, as a linear map of (M_d, M_b, M_t, F_t) in each segment's bending plane
+        ikb = 1.0 / self._kb
+        cpk, spk = np.cos(phi) * ikb, np.sin(phi) * ikb
+        C[..., 0, 0], C[..., 1, 0], C[..., 0, 1], C[..., 1, 1] = spk, cpk, -cpk, spk
+        g["C"] = C.copy()  # (the buffer is the next evaluation's)
+        return g
+
+    def _loads(self, g: dict) -> dict:
+        """The rest of ``_evaluate``: the interface balance at the current pressures, the loads and the
+        predicted state of the batch of ``_geometry``, and the derivatives."""
+        S, M, n = self._S, self._M, self._n
+        self.evaluations += 1
+        q, L, unit, d0, lam, C = g["q"], g["L"], g["unit"], g["d0"], g["lam"], g["C"]
+        if self._split:
+            Ls, unit_s = g["Ls"], g["unit_s"]
         L0 = L[0].reshape(-1)
         p = self._p_itf
         p[self._act_index] = self._p_act
@@ -685,14 +757,9 @@ class SkinRobot:
         else:
             Tb = T.reshape(S, M) + (self._kint * dT * den).reshape(S, M) * (L - L[0])
             loads = (Tb[..., None, :] @ unit)[..., 0, :]
-        # substrate, eq. 8.3c (fabric does not push)
-        loads[..., 3] -= self._k3 * np.maximum(0.0, lam * self._l - self._lsub)
-        if self._has_gravity:
-            loads += self._gravity(kappa, phi, lam, alpha, Th.reshape(B, S))
-        # compliance, eq. 8.19, as a linear map of (M_d, M_b, M_t, F_t) in each segment's bending plane
-        ikb = 1.0 / self._kb
-        cpk, spk = np.cos(phi) * ikb, np.sin(phi) * ikb
-        C[..., 0, 0], C[..., 1, 0], C[..., 0, 1], C[..., 1, 1] = spk, cpk, -cpk, spk
+        loads[..., 3] -= g["substrate"]
+        if g["gravity"] is not None:
+            loads += g["gravity"]
         qp = (loads[..., None, :] @ C)[..., 0, :]
         qp[..., 2] += 1.0
         if self._split:  # a pressure change moves F_act by (k + F_s') / k and F_sen by -F_s' / k of dT
@@ -716,7 +783,7 @@ class SkinRobot:
         le1 = -dfdp * den
         le2 = -(2.0 * a2 * le1 + 2.0 * (s1 + 2.0 * s2 * lp)) * le1 * den * shaped
         lam0 = lam[0]
-        ev = {"q": q.copy(), "p": p.copy(), "q_pred": qp[0], "r0": (qp[0] - q).reshape(-1), "le": le, "tension": T,
+        ev = {"q": q, "p": p.copy(), "geometry": g, "q_pred": qp[0], "r0": (qp[0] - q).reshape(-1), "le": le, "tension": T,
               "f_act": fa, "f_sen": fs, "dT_dl": dT, "paths": L0, "axial": loads[0, :, 3], "lam": lam0.copy(),
               "infl": infl, "dT_dp": -self._kint * le1, "dle_dp": le1, "d2le_dp2": le2, "d2T_dp2": -self._kint * le2,
               "dle_dL": self._kint * den,
@@ -727,7 +794,7 @@ class SkinRobot:
                       dls_dLa=-dfa * den, dls_dLs=(k + dfa) * den)
         else:
             ev["ls"] = le
-        if jacobian:
+        if g["jacobian"]:
             h = self._fd_h[:, None]
             ev["J"] = ((qp[1:] - qp[0]).reshape(n, n) / h).T
             ev["dL_dq"] = ((L[1:] - L[0]).reshape(n, S * M) / h).T

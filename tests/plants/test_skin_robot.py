@@ -395,6 +395,30 @@ def test_fast_path_follows_the_exact_motion():
     assert fast.evaluations < 0.4 * 300  # far fewer evaluations than 5 ms steps
 
 
+def sawtooth_pressures(t, periods=(3.1, 4.3, 5.7, 2.6, 6.9, 3.7, 4.9, 2.9)):
+    """Slow raised cosines 4-14 psi with the regulators' bang-bang sawtooth on them (about 6 kPa
+    peak to peak, 21 ms period, each regulator at its own phase), held over the host's 10 ms: it
+    carries the nearly slack actuators back and forth across their kinks."""
+    t = math.floor(t / 0.01 + 1e-9) * 0.01
+    ph = np.linspace(0.0, 2 * math.pi, 8, endpoint=False) + math.pi
+    base = 5 * PSI_PA * (1 - np.cos(2 * math.pi * t / np.array(periods) + ph)) + 4 * PSI_PA
+    return base + 0.9 * PSI_PA * ((t / 0.021 + np.arange(8) / 8) % 1.0 - 0.5)
+
+
+def test_fast_path_keeps_the_geometry_for_pressure_changes_and_follows_the_exact_motion():
+    # pressure-forced evaluations near the last one reuse its geometry (_relinearise_pressures);
+    # the motion stays on RK4's (measured 2026-12-24: 0.0039 m^-1 and 0.065 mm over 5 s, 0.0029 and
+    # 0.065 when every such evaluation starts afresh)
+    fast = build_robot("skin-2seg", rng=np.random.default_rng(4))
+    ref = build_robot("skin-2seg", rng=np.random.default_rng(4))
+    k, la, ls = fast_motion(fast, sawtooth_pressures, 2.0)
+    k0, la0, ls0 = exact_motion(ref, sawtooth_pressures, 2.0)
+    assert fast.pressure_evaluations >= 10
+    assert fast.evaluations < 0.4 * 400
+    assert np.abs(k - k0).max() < 0.006  # m^-1
+    assert np.abs(la - la0).max() < 0.08e-3 and np.abs(ls - ls0).max() < 0.08e-3
+
+
 def test_fast_path_settles_on_the_exact_equilibrium_along_a_pressure_trajectory():
     # pressures move along a trajectory and hold at points of it; at each hold the fast path must
     # come to rest on the equilibrium equilibrate() solves directly, then cost nothing
