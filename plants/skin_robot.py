@@ -365,14 +365,14 @@ class SkinRobot:
         self._sel_s = np.zeros((n_out, S * M))  # interface's sensor length -> output rows (vertical sensors)
         self._sel_s[n + na + np.flatnonzero(self._sel_itf), self._sens_itf[self._sel_itf]] = 1.0
         self._sel = self._sel_a + self._sel_s
-        self._itf_act = np.zeros((S * M, na))  # interface <- its actuator's pressure
-        self._itf_act[self._act_index, np.arange(na)] = 1.0
+        self._sel_act = self._sel[:, self._act_index]  # output rows of each actuator's interface length
         self._wc_rows = n + na + self._circ_n
         self._wc_cols = 4 * self._c_seg + 2
         # the pressure limits' rows of ``_linearise``'s Z: dp (upper limit) and -dp (lower limit)
         self._lim_rows = n + n_out + np.arange(2 * na)
         self._lim_cols = np.tile(np.arange(na), 2)
         self._lim_sign = np.repeat([1.0, -1.0], na)
+        self._eye_n = np.eye(n)
         self._wq0 = np.zeros((n_out, n))
         self._wq0[:n] = np.diag(1.0 / self._thr)
         self._eval_dt = params.evaluation_interval_s
@@ -494,7 +494,7 @@ class SkinRobot:
         else:
             Wq = self._wq0 + self._sel @ (ev["dle_dL"][:, None] * ev["dL_dq"])
             out0 = self._sel @ ev["le"]
-        Wp = self._sel @ np.hstack((ev["dle_dp"][:, None] * self._itf_act, (0.5 * ev["d2le_dp2"])[:, None] * self._itf_act))
+        Wp = np.hstack((self._sel_act * ev["dle_dp"][ai], self._sel_act * (0.5 * ev["d2le_dp2"])[ai]))
         if self._circ:
             Wq[self._wc_rows, self._wc_cols] = ev["dlh"]
             out0[self._wc_rows] = ev["lh"]
@@ -507,7 +507,7 @@ class SkinRobot:
         dpm = self.RELINEARISE_DP_PA
         hi = np.where(cross > 0.0, np.minimum(cross, dpm), dpm)
         lo = np.where(cross < 0.0, np.maximum(cross, -dpm), -dpm)
-        A = (ev["J"] - np.eye(n)) / tau
+        A = (ev["J"] - self._eye_n) / tau
         lam, V = np.linalg.eig(A)
         try:
             Vi = np.linalg.inv(V)
@@ -533,7 +533,8 @@ class SkinRobot:
         p0 = ev["p"][ai]
         Z1, Z2 = Z[:, :na], Z[:, na:]
         self._zc = zc + Z2 @ (p0 * p0) - Z1 @ p0
-        self._Z = np.hstack((Z1 - 2.0 * Z2 * p0, Z2))
+        Z1 -= 2.0 * Z2 * p0  # (a view: Z becomes the matrix on (p, p^2))
+        self._Z = Z
         self._ev = ev
         self._q0 = ev["q"]
         self._u = np.zeros(2 * na)
@@ -584,7 +585,7 @@ class SkinRobot:
         self._off = z[n:n + no].real
         self._outv = None
         self._caps = None
-        if z[n + no:].real.max() > 0.0:
+        if np.maximum.reduce(z[n + no:].real) > 0.0:  # (the ufunc: ndarray.max wraps it in Python)
             self._need_eval = True
 
     def equilibrate(self, max_iter: int = 40) -> None:
