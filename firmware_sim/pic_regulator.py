@@ -384,9 +384,8 @@ class PicRegulator(I2CTarget):
                 self._boot(t)
         ramp = _Ramp(self.sensor, t0_ns, t_end_ns, p0_pa, p1_pa, t, period)
         code_end = ramp.code_of(p1_pa)
-        dp = p1_pa - p0_pa
         regs = self.regs
-        if dp == 0.0 and self._fixed_point == (code_end, self.state, bytes(regs[16:23])):
+        if ramp.dp == 0.0 and self._fixed_point == (code_end, self.state, bytes(regs[16:23])):
             # the last interval ended on a reading at which an iteration changes nothing, and
             # neither the reading nor the registers have moved since: skip straight to the end
             self.next_sample_ns = t + ((t_end_ns - t) // period + 1) * period

@@ -531,7 +531,7 @@ class PneumaticPlant:
             v_new = self._volume(k)
             if v_new != v_old:
                 iso = self._ha[k] == math.inf
-                self._pc[k] *= math.pow(v_old / v_new, 1.0 if iso else self._g)
+                self._pc[k] = self._pc[k] * math.pow(v_old / v_new, 1.0 if iso else self._g)  # (see _advance)
             ch._set_state(self._pc[k] - self._patm, self._len[k])
             self._frozen[k] = False
         self._quiet = False
