@@ -680,8 +680,8 @@ class SkinRobot:
 
     def _geometry(self, q: np.ndarray, jacobian: bool) -> dict:
         """What of ``_evaluate`` depends on the state alone (the batch's curves, the loads of a unit
-        tension, the substrate and the weights, the compliance), so that a pressure change can reuse
-        it (``step``)."""
+        tension, the substrate and the weights, the compliance, the circumferential sensors), so that a
+        pressure change can reuse it (``_relinearise_pressures``)."""
         S, M = self._S, self._M
         Q = q[None] + self._fd_dq if jacobian else q[None]
         B = Q.shape[0]
@@ -720,6 +720,7 @@ class SkinRobot:
         cpk, spk = np.cos(phi) * ikb, np.sin(phi) * ikb
         C[..., 0, 0], C[..., 1, 0], C[..., 0, 1], C[..., 1, 1] = spk, cpk, -cpk, spk
         g["C"] = C.copy()  # (the buffer is the next evaluation's)
+        g["lh"], g["dlh"] = self._circumferential_table(lam[0]) if self._circ else (None, None)
         return g
 
     def _loads(self, g: dict) -> dict:
@@ -789,7 +790,7 @@ class SkinRobot:
               "infl": infl, "dT_dp": -self._kint * le1, "dle_dp": le1, "d2le_dp2": le2, "d2T_dp2": -self._kint * le2,
               "dle_dL": self._kint * den,
               "dfu_dp": dfu, "f_unclipped": f_un}
-        ev["lh"], ev["dlh"] = self._circumferential_table(lam0) if self._circ else (None, None)
+        ev["lh"], ev["dlh"] = g["lh"], g["dlh"]
         if self._split:
             ev.update(ls=ls0, d=d0, dfa_dl=dfa, dfs_dl=dfs, dla_dLa=(k + dfs) * den, dla_dLs=-dfs * den,
                       dls_dLa=-dfa * den, dls_dLs=(k + dfa) * den)
