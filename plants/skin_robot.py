@@ -78,7 +78,7 @@ evaluations the robot follows that linearisation exactly: the Kelvin-Voigt law b
 constant coefficients, solved in the eigenvectors of its matrix (``_linearise``), so a step is one
 elementwise product and one small matrix-vector product, and a pressure change one more; the outputs
 (actuator and sensor lengths) are affine in the same coordinates and are those of the current state.
-The loads are evaluated again after ``evaluation_interval_s`` (200 ms), or sooner when the state has
+The loads are evaluated again after ``evaluation_interval_s`` (500 ms), or sooner when the state has
 moved by ``RELINEARISE_DQ`` (0.15 m^-1), an actuator's pressure by ``RELINEARISE_DP_PA`` (2 psi), or
 an actuator's force reaches zero (where eq. 8.6 is clipped). When only the pressures forced it and
 the state is still within half of ``RELINEARISE_DQ`` of the last evaluation's, that evaluation's
@@ -145,9 +145,14 @@ class SkinRobotParams:
     gravity_m_s2: float = 9.81
     time_constant_s: float = 0.070
     """Kelvin-Voigt retardation time tau of the approach to equilibrium (see the module docstring)."""
-    evaluation_interval_s: float = 0.200
+    evaluation_interval_s: float = 0.500
     """Longest virtual time between two evaluations of the loads while the robot moves (in between it
-    follows the last evaluation's linearisation in state and pressures; see the module docstring)."""
+    follows the last evaluation's linearisation in state and pressures; see the module docstring). The
+    bounds on the state and the pressures decide the accuracy: along the host's spiral with the
+    regulators' sawtooth on it, 6 s against RK4 on the exact loads, 200 ms gives 0.0077 m^-1 and 0.046
+    mm with 89 evaluations, 500 ms and 1 s both 0.0076 and 0.046 with 75; on the closed-loop skin-2seg
+    spiral 500 ms saves 130 of ~690 evaluations. What the age bound still does is find a held state's
+    rest (``settled``) within one interval."""
 
     def __post_init__(self) -> None:
         if len(self.segments) != len(self.skins) or not self.segments:
