@@ -237,6 +237,8 @@ def tune(port: str, calibration: Calibration, *, grid: Sequence[Gains] | None = 
     emulated = is_emulated(port)
     if not emulated and jobs != 1:
         raise ValueError(f"{port} is one real bench: gain sets run one after the other (use --jobs 1)")
+    if not emulated and seed is not None:
+        raise ValueError(f"{port} is a real bench: a seed applies to softloop:// rigs only")
     names = [s.name for s in signals]
     # every gain set on a fresh copy of the same bench: the one the calibration was made on
     bench = port_with_seed(port, seed) if emulated and seed is not None else port

@@ -18,7 +18,7 @@ import sys
 from typing import Any, Callable, Sequence, TextIO
 
 from host import protocols
-from host.errors import HostError
+from host.errors import HostError, OutputError
 from host.firmata import DEFAULT_REPLY_TIMEOUT_S, MAX_I2C_QUERIES, PIN_MODES, Firmata
 from host.regulator import (DEFAULT_INTERVAL_MS, MAX_HALF_BAND, PressureStream, Regulator,
                             check_interval, describe_address, half_band_counts)
@@ -67,6 +67,19 @@ def positive_float(text: str) -> float:
     value = _number(text)
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+#: the largest bending stiffness `--kb` takes (kN mm^2): the thesis's segments learn 56-140 (7.4.2-7.4.3);
+#: 10 000 is a silicone cylinder of 1 MPa and 60 mm radius, far stiffer than any skin can bend
+MAX_KB_KN_MM2 = 10_000.0
+
+
+def kb_kn_mm2(text: str) -> float:
+    value = positive_float(text)
+    if value > MAX_KB_KN_MM2:
+        raise argparse.ArgumentTypeError(f"{text} kN mm^2 is not a soft segment's bending stiffness "
+                                         f"(at most {MAX_KB_KN_MM2:g}; the thesis's are 56-140)")
     return value
 
 
@@ -297,14 +310,38 @@ def _open_board(args: argparse.Namespace, default_port: str | None = None) -> Fi
     return Firmata.open(_port(args, default_port), timeout_s=args.timeout)
 
 
-def _open_output(path: str | None) -> TextIO | None:
-    """Open a CSV output before an experiment runs, so a bad path fails at once (exit 2)."""
+class _ResultFile:
+    """A CSV file opened before the run, so a bad path fails at once (exit 2); a write or the close
+    that fails later (a full disk, a share gone) raises OutputError naming the file (exit 1)."""
+
+    def __init__(self, path: str):
+        self.path = path
+        try:
+            self._fh = open(path, "w", newline="", encoding="utf-8")
+        except OSError as exc:
+            raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+    def write(self, text: str) -> int:
+        try:
+            return self._fh.write(text)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def close(self) -> None:
+        try:
+            self._fh.close()
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def _failed(self, exc: OSError) -> OutputError:
+        return OutputError(f"cannot write {self.path}: {exc.strerror or exc} (the file is incomplete)")
+
+
+def _open_output(path: str | None) -> _ResultFile | None:
+    """The `--csv` file (None for none or stdout)."""
     if path is None or path == "-":
         return None
-    try:
-        return open(path, "w", newline="", encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from None
+    return _ResultFile(path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -483,7 +520,7 @@ def cmd_demo(args, out: TextIO) -> int:
     return _run_step_test(args, out, args.port or DEMO_PORT, DEMO_ADDRESS)
 
 
-def _write_csv(rows, fh: TextIO) -> None:
+def _write_csv(rows, fh: TextIO | _ResultFile) -> None:
     w = csv.writer(fh, lineterminator="\n")
     for row in rows:
         w.writerow(row)
@@ -1039,7 +1076,7 @@ def _add_skin_commands(sub, leaf) -> None:
     q.add_argument("--trajectory", choices=TRAJECTORIES, default="step",
                    help="step (default), spiral (kappa 0-4 1/m, phi 0-4 pi), square, infinity (8.5.2)")
     q.add_argument("--controller", choices=CONTROLLERS, default="combined", help="default combined")
-    q.add_argument("--kb", type=positive_float, metavar="KN_MM2",
+    q.add_argument("--kb", type=kb_kn_mm2, metavar="KN_MM2",
                    help="bending stiffness of a generalized model (7.4.2 uses 60 kN mm^2); default: the learned one")
     q.add_argument("--learn", action="store_true", help="run the learning sequence first (as 7.4.2 did each run)")
     q.add_argument("--duration", type=positive_float, metavar="S", help="seconds (default: step 10, others 40)")
@@ -1194,6 +1231,10 @@ def cmd_skin_track(args, out: TextIO) -> int:
     from host.skin_references import by_name
     if args.controller == "feedback" and args.kb is not None:
         raise UsageError("skin track: --kb is for the feedforward and combined controllers")
+    if args.learn and args.controller == "feedback":
+        raise UsageError("skin track: --learn is for the feedforward and combined controllers")
+    if args.learn and args.kb is not None:
+        raise UsageError("skin track: give --kb (a generalized model) or --learn, not both")
     if args.max_psi > 30:
         raise ValueError(f"--max-psi {args.max_psi:g} is above the regulator sensor's 30 psi")
     _check_writable(args.csv)
@@ -1211,7 +1252,7 @@ def cmd_skin_track(args, out: TextIO) -> int:
     with _open_board(args) as board:
         skins = _skins_from(board, cal)
         learned = []
-        if args.learn and args.controller != "feedback" and kb is None:
+        if args.learn:
             learned = learn(board, skins, progress=_progress())
             for s, r in zip(skins, learned):
                 s.calibration = _with_kb(s.calibration, r)
@@ -1263,6 +1304,9 @@ def cmd_skin_track(args, out: TextIO) -> int:
 
 def main(argv: Sequence[str] | None = None, *, stdout: TextIO | None = None) -> int:
     """Run the CLI; returns the exit status (console script ``softloop``)."""
+    if stdout is None and hasattr(sys.stdout, "reconfigure"):
+        # a terminal that cannot show a degree sign must not cost the run's results: escape it
+        sys.stdout.reconfigure(errors="backslashreplace")
     out = stdout if stdout is not None else sys.stdout
     parser = build_parser()
     try:
@@ -1289,6 +1333,10 @@ def main(argv: Sequence[str] | None = None, *, stdout: TextIO | None = None) -> 
         except (OSError, ValueError, io.UnsupportedOperation):
             pass
         return 0
+    except OSError as exc:  # what no command turned into one of the above
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{PROG}: error: {where}{exc.strerror or ' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -37,3 +37,8 @@ class NoDevice(HostError):
 
 class ExperimentError(HostError):
     """A bench protocol could not proceed (e.g. the actuator never vented to atmosphere)."""
+
+
+class OutputError(HostError):
+    """A result file opened before the run could not be written to the end (a full disk, a network
+    share gone): the message names the file and says it is incomplete."""

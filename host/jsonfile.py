@@ -14,6 +14,9 @@ def read_json(path: str | Path, what: str) -> Any:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise ValueError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not JSON (not UTF-8 text: byte 0x{exc.object[exc.start]:02X} at offset "
+                         f"{exc.start})") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:

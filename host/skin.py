@@ -172,29 +172,25 @@ class Skin:
             reg.set_setpoint(0.0, "psi")
             reg.set_mode(Mode.AUTO)
 
-    def vent(self) -> bool:
-        """Every actuator to atmosphere (manual mode, release), ignoring errors; True when the board
-        then confirmed (a :meth:`Firmata.sync`) that the writes were carried out."""
-        ok = True
-        for reg in self.regulators:
+    def vent(self) -> list[str]:
+        """Every actuator to atmosphere (manual mode, release), ignoring errors. Returns the actuators
+        whose vent is not confirmed (empty: all vented). StandardFirmata reports no write's NACK, so
+        each regulator is read once after its writes: one that answers has taken them."""
+        unconfirmed = []
+        for i, reg in enumerate(self.regulators):
             try:
                 reg.set_setpoint(0.0, "psi")
                 reg.set_state(State.RELEASE)
                 reg.set_mode(Mode.MANUAL)
+                reg.ensure_present()
             except Exception:
-                ok = False
-        try:
-            self.firmata.sync(min(self.firmata.reply_timeout_s, 1.0))
-        except Exception:
-            ok = False
-        return ok
+                unconfirmed.append(f"actuator {i + 1} of skin {self.number} ({describe_address(reg.address)})")
+        return unconfirmed
 
 
-def vent_all(skins: Sequence[Skin]) -> bool:
-    ok = True
-    for s in skins:
-        ok = s.vent() and ok
-    return ok
+def vent_all(skins: Sequence[Skin]) -> list[str]:
+    """Vent every skin (``Skin.vent``); the actuators whose vent is not confirmed."""
+    return [a for s in skins for a in s.vent()]
 
 
 def clamp_psi(p: float, lo: float = MIN_PSI, hi: float = MAX_PSI) -> tuple[float, bool]:

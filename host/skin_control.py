@@ -310,15 +310,14 @@ def settling_band(reference: Reference) -> float:
 
 
 def error_per_second(t: np.ndarray, e: np.ndarray) -> list[float]:
-    """Mean error in each whole second of the run (the thesis's "average error per second")."""
+    """Mean error in each second of the run (the thesis's "average error per second"): [k, k + 1) s
+    from the first frame, the last second closed at its end (a run of 2 s has two seconds, its final
+    frame at 2.000 s in the second) and a partial last second kept."""
     if t.size == 0:
         return []
-    out = []
-    for k in range(int(math.floor(t[-1] - t[0] + 1e-9)) + 1):
-        m = (t - t[0] >= k) & (t - t[0] < k + 1)
-        if m.any():
-            out.append(float(e[m].mean()))
-    return out
+    n = max(1, math.ceil(t[-1] - t[0] - 1e-9))
+    k = np.minimum(np.floor(t - t[0]).astype(int), n - 1)
+    return [float(e[k == i].mean()) for i in range(n) if (k == i).any()]
 
 
 def segment_report(s: SegmentTrace, reference: Reference, band: float | None = None,
@@ -416,10 +415,10 @@ def _venting(skins: Sequence[Skin], what: str):
         yield
     except (ControlStopped, NoDevice, FirmataError) as exc:
         vented = True
-        ok = vent_all(skins)
+        unconfirmed = vent_all(skins)
         text = " ".join(str(exc).split())
-        raise ControlStopped(f"{text}; {'actuators vented' if ok else 'could not confirm the actuators vented'}, "
-                             f"{what} stopped") from (None if isinstance(exc, ControlStopped) else exc)
+        done = "actuators vented" if not unconfirmed else f"vent not confirmed for {', '.join(unconfirmed)}"
+        raise ControlStopped(f"{text}; {done}, {what} stopped") from (None if isinstance(exc, ControlStopped) else exc)
     finally:
         if not vented:
             vent_all(skins)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import importlib.util
 from typing import Iterator
 
 import serial
@@ -60,6 +61,22 @@ def scheme_of(port: str) -> str | None:
     return None
 
 
+def _emulator_state() -> str:
+    """Why pyserial found no ``softloop://`` handler: the emulator is absent, or present but its
+    import failed (pyserial swallows the ImportError). Told apart without importing it: only the
+    top-level package is looked up, which runs none of its code."""
+    top = SOFTLOOP_HANDLER_PACKAGE.split(".")[0]
+    try:
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None:
+        return f"(package {SOFTLOOP_HANDLER_PACKAGE}), which is not installed"
+    where = next(iter(spec.submodule_search_locations or []), spec.origin)
+    return (f"(package {SOFTLOOP_HANDLER_PACKAGE}), which is installed at {where} but does not import: a "
+            "module it needs is missing, or the install is older than the sources (pip install -e . again)")
+
+
 def _open_failure_message(port: str, exc: BaseException) -> str:
     """One line describing why `port` could not be opened."""
     text = " ".join(str(exc).split())  # one line, whatever the backend put in the message
@@ -67,8 +84,7 @@ def _open_failure_message(port: str, exc: BaseException) -> str:
     scheme = scheme_of(port)
     if isinstance(exc, ValueError) and "protocol" in text and "not known" in text:
         if scheme == "softloop":
-            return (f"cannot open {port}: softloop:// ports need the softloop emulator "
-                    f"(package {SOFTLOOP_HANDLER_PACKAGE}), which is not installed")
+            return f"cannot open {port}: softloop:// ports need the softloop emulator {_emulator_state()}"
         return f"cannot open {port}: unknown port scheme '{scheme}://'"
     if code == errno.ENOENT or "FileNotFoundError" in text or "No such file" in text:
         return f"cannot open {port}: no such port"

@@ -58,6 +58,7 @@ def run(capsys, *argv):
     (["beam", "calibrate", "--repetitions", "0"], 2, "at least 1"),
     (["beam", "calibrate", "--out", "/no/such/dir/c.json"], 2, "cannot write /no/such/dir/c.json"),
     (["beam", "tune", "--calibration", "CAL", "--jobs", "2"], 2, "one real bench: gain sets run one after the other"),
+    (["beam", "tune", "--calibration", "CAL", "--seed", "3"], 2, "a seed applies to softloop:// rigs only"),
     (["beam", "tune", "--calibration", "CAL", "--signals", "a,z"], 2, "unknown reference signal 'z'"),
     (["beam", "tune", "--calibration", "CAL", "--kp", "10,x"], 2, "not a number: 'x'"),
     (["beam", "tune", "--calibration", "CAL", "--kp", "10,10"], 2, "listed twice"),

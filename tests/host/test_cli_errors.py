@@ -125,3 +125,51 @@ def test_subprocess_one_line_no_traceback():
                        cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and "outside" in p.stderr
+
+
+def test_a_terminal_without_unicode_still_gets_the_output():
+    # an ASCII-only stdout (PYTHONIOENCODING, an old locale) must not cost a run its printed results
+    env = {k: v for k, v in os.environ.items() if k != "SOFTLOOP_PORT"}
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONIOENCODING"] = "ascii"
+    p = subprocess.run([sys.executable, "-m", "host", "beam", "pid", "--help"], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and p.stderr == ""
+    assert "step from 0\\xb0 to DEG" in p.stdout
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs Linux's /dev/full")
+def test_a_result_file_that_cannot_be_written_to_the_end_is_one_line(capsys):
+    # the path opens (so the run starts), the writes fail (a full disk): exit 1, the file named
+    code, out, err = run(capsys, "--port", "softloop://regulator-bench", "log", "38", "--duration", "0.5",
+                         "--csv", "/dev/full")
+    assert code == 1
+    assert one_line(err) == "softloop: error: cannot write /dev/full: No space left on device (the file is incomplete)"
+
+
+def test_an_os_error_no_command_expected_is_one_line(capsys, monkeypatch):
+    import host.cli as cli
+
+    def boom(args, out):
+        raise PermissionError(13, "Permission denied", "/var/lab/run.lock")
+    monkeypatch.setattr(cli, "cmd_info", boom)
+    code, out, err = run(capsys, "--port", NO_PORT, "info")
+    assert code == 1 and one_line(err) == "softloop: error: /var/lab/run.lock: Permission denied"
+
+
+def test_an_emulator_that_does_not_import_is_told_from_a_missing_one(tmp_path):
+    # pyserial swallows the handler's ImportError; the message must not call a broken install absent
+    bus = tmp_path / "bus"
+    (bus / "urlhandler").mkdir(parents=True)
+    (bus / "__init__.py").write_text("import softloop_module_that_is_not_there\n")
+    (bus / "urlhandler" / "__init__.py").write_text("")
+    (bus / "urlhandler" / "protocol_softloop.py").write_text("")
+    env = {k: v for k, v in os.environ.items() if k != "SOFTLOOP_PORT"}
+    env["PYTHONPATH"] = os.pathsep.join((str(tmp_path), str(ROOT), env.get("PYTHONPATH", "")))
+    p = subprocess.run([sys.executable, "-m", "host", "--port", "softloop://regulator-bench", "info"], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1 and p.stdout == ""
+    assert p.stderr == ("softloop: error: cannot open softloop://regulator-bench: softloop:// ports need the softloop "
+                        f"emulator (package bus.urlhandler), which is installed at {bus} but does not import: a "
+                        "module it needs is missing, or the install is older than the sources (pip install -e . "
+                        "again)\n")

@@ -90,6 +90,9 @@ def test_bad_files(tmp_path):
     p.write_text("{")
     with pytest.raises(ValueError, match="not JSON"):
         load_calibration(p)
+    p.write_bytes(b"\xff\xfe\x00")  # a UTF-16 file, or not text at all: still one line naming the file
+    with pytest.raises(ValueError, match=r"x\.json: not JSON \(not UTF-8 text: byte 0xFF at offset 0\)"):
+        load_calibration(p)
     p.write_text(json.dumps({"format": "softloop-beam-calibration"}))
     with pytest.raises(ValueError, match="not a skin calibration"):
         load_calibration(p)

@@ -35,6 +35,14 @@ def test_bad_values(capsys, cal_file, tmp_path):
     code, _, err = run(capsys, "--port", "x", "skin", "track", "--calibration", str(cal_file), "--controller",
                        "feedback", "--kb", "60")
     assert code == 2 and "--kb is for the feedforward" in err
+    # options that would be ignored are refused
+    code, _, err = run(capsys, "--port", "x", "skin", "track", "--calibration", str(cal_file), "--learn", "--kb", "60")
+    assert code == 2 and err.count("\n") == 1 and "give --kb (a generalized model) or --learn, not both" in err
+    code, _, err = run(capsys, "--port", "x", "skin", "track", "--calibration", str(cal_file), "--learn",
+                       "--controller", "feedback")
+    assert code == 2 and "--learn is for the feedforward and combined controllers" in err
+    code, _, err = run(capsys, "--port", "x", "skin", "track", "--calibration", str(cal_file), "--kb", "1e300")
+    assert code == 2 and err.count("\n") == 1 and "is not a soft segment's bending stiffness (at most 10000" in err
     code, _, err = run(capsys, "--port", "x", "skin", "estimate", "--calibration", str(cal_file), "--pressures", "1,2,3")
     assert code == 2 and "four pressures" in err
     code, _, err = run(capsys, "--port", "x", "skin", "learn", "--calibration", str(tmp_path / "none.json"))

@@ -167,6 +167,9 @@ def test_metrics_by_hand():
     e = tr.error()
     assert rep["mean_error_per_m"] == pytest.approx(e.mean())
     assert error_per_second(np.array([0, 0.5, 1.0, 1.5]), np.array([1.0, 3.0, 5.0, 7.0])) == [2.0, 6.0]
+    # a 2 s run's last frame, at 2.000 s, closes the second second (no one-frame third second)
+    assert error_per_second(np.array([0, 0.5, 1.0, 1.5, 2.0]), np.array([1.0, 3.0, 5.0, 7.0, 9.0])) == [2.0, 7.0]
+    assert error_per_second(np.array([0, 1.0, 2.0, 2.5]), np.array([1.0, 3.0, 5.0, 7.0])) == [1.0, 3.0, 6.0]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -305,6 +308,18 @@ def test_loop_losing_an_axis_stops_and_vents():
     assert "\n" not in text
     assert "skin 1 at t = 2.00 s: vertical sensor 2 of skin 1, vertical sensor 4 of skin 1 not answering" in text
     assert text.endswith("actuators vented, control stopped")
+    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
+
+
+def test_loop_a_missing_regulator_stops_and_its_vent_is_not_claimed():
+    # StandardFirmata reports no write's NACK: a regulator that does not answer cannot be
+    # confirmed vented, and the message must not say it was; the others are read back and are
+    board = ModelSegment(kb=0.03, missing_after={11: -1.0})   # from the start
+    with pytest.raises(ControlStopped) as e:
+        track(board, [model_skin(board, kb=0.03)], step(2.0, 0.0, 4.0, 0.5), "combined")
+    text = str(e.value)
+    assert "\n" not in text and "actuators vented" not in text
+    assert text.endswith("vent not confirmed for actuator 2 of skin 1 (11 (0x0B)), control stopped"), text
     assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
 
 
