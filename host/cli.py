@@ -855,9 +855,9 @@ def cmd_beam_calibrate(args, out: TextIO) -> int:
 
 
 def _note_other_bench(cal, port: str) -> None:
-    """One line on stderr when a beam calibration was made on another port (eq. 4.1's coefficients
-    belong to one beam's gauges and conditioning board); a note, not an error: a real board may come
-    back under another device name."""
+    """One line on stderr when a calibration was made on another port (a beam's eq. 4.1 coefficients
+    belong to its gauges and conditioning board, a skin's fits to its sensors and actuators); a note,
+    not an error: a real board may come back under another device name."""
     made_on = cal.meta.get("port")
     if made_on and made_on.split("?", 1)[0] != port.split("?", 1)[0]:
         print(f"{PROG}: note: the calibration was made on {made_on}; this run is on {port}", file=sys.stderr)
@@ -1099,6 +1099,7 @@ def _skin_layouts(args, board):
 
 def _skins_from(board, cal):
     from host.skin import Skin
+    _note_other_bench(cal, board.name)
     return [Skin(board, s.layout, s) for s in cal.skins]
 
 

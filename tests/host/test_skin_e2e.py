@@ -278,3 +278,10 @@ def test_cli_calibrate_learn_track(tmp_path, capsys):
     assert seg["frames"] >= 45 and math.isfinite(seg["mean_error_per_m"])
     assert (tmp_path / "t.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "t.csv").read_text().startswith("time_s,kxd_1")
+    assert "note:" not in capsys.readouterr().err            # the bench it was calibrated on
+    # on another bench the run goes ahead, with one line that says so
+    assert main(["--port", "softloop://skin-2seg", "--json", "skin", "estimate", "--calibration", str(cal),
+                 "--pressures=0,0,0,0", "--settle", "0.5", "--average", "0.5"]) == 0
+    err = capsys.readouterr().err
+    assert err.splitlines() == [f"softloop: note: the calibration was made on {url}; this run is on "
+                                "softloop://skin-2seg"], err
