@@ -104,7 +104,7 @@ def measure(seconds: float) -> dict:
         setattr(Plant, name, counted(name))
     bench.track = track
     try:
-        v, _, _ = bench.skin_spiral_rtf(seconds)
+        [(v, _, _)] = bench.skin_spiral_rtf(seconds)
     finally:
         for name, f in saved.items():
             setattr(Link, name, f)

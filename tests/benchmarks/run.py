@@ -16,7 +16,9 @@ Run from the repository root:   python -m tests.benchmarks.run  [--quick]
 6. Real-time factor of `skin-2seg` (8 asm-2018 regulators, 12 capacitive boards) tracking the
    spiral of seed 8.5.2 for 60 s of virtual time (10 s with --quick) under one combined
    feedforward + feedback controller per segment (generalized Kb = 60 kN mm^2, seed 7.4.2),
-   through `softloop://` after a shortened calibration that is not timed.
+   through `softloop://` after a shortened calibration that is not timed: three runs on fresh rigs
+   (one with --quick), each printed, the fastest reported (the machine's speed moves by up to a
+   factor of two within minutes; the fastest run is the one least slowed by it).
 
 The first line says which build ran: the compiled modules (setup.py, `softloop_native.py`) or the
 Python sources (`SOFTLOOP_PURE=1 python -m tests.benchmarks.run` measures the latter on a compiled
@@ -140,14 +142,21 @@ QUICK_SKIN_CALIBRATION = dict(sensor_repeats=2, sensor_lengths_mm=[95.0 + 5.0 * 
                               actuator_lengths_mm=[110.0 - 5.0 * k for k in range(9)])
 
 
-def skin_spiral_rtf(duration_s: float) -> tuple[float, float, float]:
-    with Firmata.open("softloop://skin-2seg", timeout_s=10) as board:
-        cal = skin_calibrate(board, lab_layouts(2), **QUICK_SKIN_CALIBRATION)
-        skins = [Skin(board, s.layout, s) for s in cal.skins]
-        v0, w0 = board.port.virtual_time_s, time.perf_counter()
-        track(board, skins, spiral(duration_s), "combined", kb_n_m2=kn_mm2_to_n_m2(60.0))
-        v, w = board.port.virtual_time_s - v0, time.perf_counter() - w0
-    return v, w, v / w
+def skin_spiral_rtf(duration_s: float, runs: int = 1) -> list[tuple[float, float, float]]:
+    """(virtual s, wall s, real-time factor) of each run, each on a fresh rig (the rig is seeded, so
+    the one calibration made on the first fits them all)."""
+    cal = None
+    out = []
+    for _ in range(runs):
+        with Firmata.open("softloop://skin-2seg", timeout_s=10) as board:
+            if cal is None:
+                cal = skin_calibrate(board, lab_layouts(2), **QUICK_SKIN_CALIBRATION)
+            skins = [Skin(board, s.layout, s) for s in cal.skins]
+            v0, w0 = board.port.virtual_time_s, time.perf_counter()
+            track(board, skins, spiral(duration_s), "combined", kb_n_m2=kn_mm2_to_n_m2(60.0))
+            v, w = board.port.virtual_time_s - v0, time.perf_counter() - w0
+        out.append((v, w, v / w))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -174,9 +183,11 @@ def main(argv: list[str] | None = None) -> int:
         wall, n = gain_search_wall_s(jobs=2)
         print(f"gain search (sect. 4.8, {n} gain sets x 10 signals, 2 workers): {wall:.0f} s wall "
               f"({wall / 60:.1f} min)")
-    v, w, rtf = skin_spiral_rtf(10.0 if args.quick else 60.0)
+    runs = skin_spiral_rtf(10.0 if args.quick else 60.0, runs=1 if args.quick else 3)
+    v, w, rtf = min(runs, key=lambda r: r[1])
     print(f"skin-2seg tracking the spiral (combined control, 8 regulators, 12 boards): {v:.1f} s virtual "
-          f"in {w:.2f} s wall -> real-time factor {rtf:.1f}")
+          f"in {w:.2f} s wall -> real-time factor {rtf:.1f}"
+          + (f" (the fastest of {len(runs)} runs: {', '.join(f'{r[2]:.1f}' for r in runs)})" if len(runs) > 1 else ""))
     return 0
 
 
