@@ -16,9 +16,12 @@ Run from the repository root:   python -m tests.benchmarks.run  [--quick]
 6. Real-time factor of `skin-2seg` (8 asm-2018 regulators, 12 capacitive boards) tracking the
    spiral of seed 8.5.2 for 60 s of virtual time (10 s with --quick) under one combined
    feedforward + feedback controller per segment (generalized Kb = 60 kN mm^2, seed 7.4.2),
-   through `softloop://` after a shortened calibration that is not timed: three runs on fresh rigs
-   (one with --quick), each printed, the fastest reported (the machine's speed moves by up to a
-   factor of two within minutes; the fastest run is the one least slowed by it).
+   through `softloop://` after a shortened calibration that is not timed (one calibration, each run
+   on a fresh rig).
+
+Each figure but the gain search is the fastest of `RUNS` (3) runs, every run printed (one run with
+--quick): the machine's speed moves by up to a factor of two within minutes, and the fastest run is
+the one it slowed least.
 
 The first line says which build ran: the compiled modules (setup.py, `softloop_native.py`) or the
 Python sources (`SOFTLOOP_PURE=1 python -m tests.benchmarks.run` measures the latter on a compiled
@@ -137,6 +140,10 @@ def gain_search_wall_s(jobs: int) -> tuple[float, int]:
     return time.perf_counter() - w0, len(result.results)
 
 
+#: runs of each figure but the gain search (the fastest is reported, every one printed): the machine's
+#: speed moves by up to a factor of two within minutes, and the fastest run is the one it slowed least
+RUNS = 3
+
 #: the shortened calibration of tests/host/test_skin_e2e.py (two sweeps in 5 mm steps)
 QUICK_SKIN_CALIBRATION = dict(sensor_repeats=2, sensor_lengths_mm=[95.0 + 5.0 * k for k in range(6)],
                               actuator_lengths_mm=[110.0 - 5.0 * k for k in range(9)])
@@ -159,35 +166,46 @@ def skin_spiral_rtf(duration_s: float, runs: int = 1) -> list[tuple[float, float
     return out
 
 
+def _runs(results: list, digits: int) -> str:
+    """' (the fastest of N runs: a, b, c)' for the real-time factors (last element) of N > 1 runs."""
+    if len(results) < 2:
+        return ""
+    return f" (the fastest of {len(results)} runs: {', '.join(f'{r[-1]:.{digits}f}' for r in results)})"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="shorter protocol and fewer sizes")
+    ap.add_argument("--quick", action="store_true", help="shorter protocol and fewer sizes, one run each")
     args = ap.parse_args(argv)
+    runs = 1 if args.quick else RUNS
     hold, ramp = (1.0, 9.0) if args.quick else (5.0, 45.0)
     print("build: " + ("compiled (mypyc)" if softloop_native.compiled() else "Python sources"))
-    v, w, rtf = profile_rtf(hold, ramp)
+    got = [profile_rtf(hold, ramp) for _ in range(runs)]
+    v, w, rtf = max(got, key=lambda r: r[-1])
     print(f"Fig. D.6 on regulator-bench (asm-2018): {v:.1f} s virtual in {w:.2f} s wall -> "
-          f"real-time factor {rtf:.0f}")
+          f"real-time factor {rtf:.0f}{_runs(got, 0)}")
     sizes = (1, 8) if args.quick else (1, 8, 32, 127)
-    print("regulators holding | real-time factor | wall s per virtual s")
+    print("regulators holding | real-time factor | wall s per virtual s" + (f" (the fastest of {runs} runs)" if runs > 1 else ""))
     with tempfile.TemporaryDirectory() as d:
         for n in sizes:
-            rtf_n, cost = scaling_rtf(n, Path(d), 5.0 if args.quick else 30.0)
+            rtf_n, cost = max((scaling_rtf(n, Path(d), 5.0 if args.quick else 30.0) for _ in range(runs)),
+                              key=lambda r: r[0])
             print(f"{n:18d} | {rtf_n:16.0f} | {cost:.4f}")
-    rate = i2c_throughput(20_000 if args.quick else 100_000)
-    print(f"virtual I2C: {rate:,.0f} pressure-read transactions per wall second")
-    v, w, rtf = beam_pid_rtf(30.0 if args.quick else 120.0)
+    rates = [(i2c_throughput(20_000 if args.quick else 100_000),) for _ in range(runs)]
+    print(f"virtual I2C: {max(rates)[0]:,.0f} pressure-read transactions per wall second"
+          + ("" if runs < 2 else f" (the fastest of {runs} runs: {', '.join(f'{r[0] / 1e6:.2f}' for r in rates)} million)"))
+    got = [beam_pid_rtf(30.0 if args.quick else 120.0) for _ in range(runs)]
+    v, w, rtf = max(got, key=lambda r: r[-1])
     print(f"sma-prismatic under the 10 Hz PID: {v:.1f} s virtual in {w:.2f} s wall -> "
-          f"real-time factor {rtf:.0f}")
+          f"real-time factor {rtf:.0f}{_runs(got, 0)}")
     if not args.quick:
         wall, n = gain_search_wall_s(jobs=2)
         print(f"gain search (sect. 4.8, {n} gain sets x 10 signals, 2 workers): {wall:.0f} s wall "
               f"({wall / 60:.1f} min)")
-    runs = skin_spiral_rtf(10.0 if args.quick else 60.0, runs=1 if args.quick else 3)
-    v, w, rtf = min(runs, key=lambda r: r[1])
+    got = skin_spiral_rtf(10.0 if args.quick else 60.0, runs=runs)
+    v, w, rtf = max(got, key=lambda r: r[-1])
     print(f"skin-2seg tracking the spiral (combined control, 8 regulators, 12 boards): {v:.1f} s virtual "
-          f"in {w:.2f} s wall -> real-time factor {rtf:.1f}"
-          + (f" (the fastest of {len(runs)} runs: {', '.join(f'{r[2]:.1f}' for r in runs)})" if len(runs) > 1 else ""))
+          f"in {w:.2f} s wall -> real-time factor {rtf:.1f}{_runs(got, 1)}")
     return 0
 
 
