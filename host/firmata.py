@@ -148,7 +148,7 @@ def from_7bit_pairs(data: bytes) -> list[int]:
     """Inverse of :func:`to_7bit_pairs`; `data` must have an even length."""
     if len(data) % 2:
         raise ValueError("odd number of 7-bit bytes")
-    return [data[i] | (data[i + 1] << 7) for i in range(0, len(data), 2)]
+    return [lo | (hi << 7) for lo, hi in zip(data[0::2], data[1::2])]
 
 
 def _to_7bit_le(value: int, min_bytes: int = 1) -> bytes:
@@ -471,9 +471,11 @@ class Malformed(Message):
 # ---------------------------------------------------------------------------------------------
 # decoding sysex payloads
 
-def _decode_sysex(command: int, data: bytes, raw: bytes) -> Message:
+def _decode_sysex(command: int, data: bytes, frame: bytes) -> Message:
+    """The message of a sysex frame (`frame`: its bytes between START_SYSEX and END_SYSEX, `command`
+    its first and `data` the rest)."""
     def bad(reason: str) -> Malformed:
-        return Malformed(command, reason, raw)
+        return Malformed(command, reason, bytes((START_SYSEX,)) + frame + bytes((END_SYSEX,)))
 
     n = len(data)
     if command == REPORT_FIRMWARE:
@@ -644,8 +646,8 @@ class FirmataParser:
                     elif not self._buf:
                         out.append(Malformed(None, "empty sysex frame", bytes((START_SYSEX, END_SYSEX))))
                     else:
-                        raw = bytes((START_SYSEX,)) + bytes(self._buf) + bytes((END_SYSEX,))
-                        out.append(_decode_sysex(self._buf[0], bytes(self._buf[1:]), raw))
+                        frame = bytes(self._buf)
+                        out.append(_decode_sysex(frame[0], frame[1:], frame))
                     self.reset()
                     continue
                 # a status byte inside a sysex frame: the frame is lost, the byte starts anew
