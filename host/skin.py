@@ -30,9 +30,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from host.capsensor import CapSensor
-from host.errors import NoDevice
+from host.errors import FirmataTimeout, NoDevice
 from host.firmata import Firmata
-from host.regulator import PAPER_HALF_BAND, Mode, Regulator, State, describe_address
+from host.regulator import PAPER_HALF_BAND, Mode, Reg, Regulator, State, describe_address
 
 if TYPE_CHECKING:  # pragma: no cover
     from host.skin_calibration import SkinCalibration
@@ -175,15 +175,32 @@ class Skin:
     def vent(self) -> list[str]:
         """Every actuator to atmosphere (manual mode, release), ignoring errors. Returns the actuators
         whose vent is not confirmed (empty: all vented). StandardFirmata reports no write's NACK, so
-        each regulator is read once after its writes: one that answers has taken them."""
-        unconfirmed = []
-        for i, reg in enumerate(self.regulators):
+        each regulator is read once after the writes (at most 1 s each): one that answers has taken
+        them. Once a read gets no answer at all, the board is silent and the rest go unconfirmed
+        without waiting."""
+        sent = []
+        for reg in self.regulators:
             try:
                 reg.set_setpoint(0.0, "psi")
                 reg.set_state(State.RELEASE)
                 reg.set_mode(Mode.MANUAL)
-                reg.ensure_present()
+                sent.append(True)
             except Exception:
+                sent.append(False)
+        unconfirmed, silent = [], False
+        timeout_s = min(self.firmata.reply_timeout_s, 1.0)
+        for i, (reg, ok) in enumerate(zip(self.regulators, sent)):
+            if ok and not silent:
+                try:
+                    reply = self.firmata.i2c_read_once(reg.address, 2, register=Reg.PRESSURE_HIGH, timeout_s=timeout_s)
+                    ok = not reply.short and len(reply.data) == 2
+                except FirmataTimeout:
+                    ok, silent = False, True
+                except Exception:
+                    ok = False
+            else:
+                ok = False
+            if not ok:
                 unconfirmed.append(f"actuator {i + 1} of skin {self.number} ({describe_address(reg.address)})")
         return unconfirmed
 

@@ -176,6 +176,7 @@ def test_metrics_by_hand():
 # the whole loop on a model segment behind a stand-in for the Firmata client (the wiring of
 # frames, estimation, set points and venting; the emulated rig is the end-to-end tests' business)
 
+from host.errors import FirmataTimeout
 from host.firmata import I2CReply
 from host.skin_control import ControlStopped, track
 from host.units import ASDX_030PD, kpa_to_psi
@@ -190,13 +191,15 @@ class ModelSegment:
     port = None
     reply_timeout_s = 1.0
 
-    def __init__(self, kb=0.03, missing_after=None):
+    def __init__(self, kb=0.03, missing_after=None, silent_after=None):
         self.kb, self.tick, self.dt = kb, -1, 0.01
         self.set = {a: 0.0 for a in (10, 11, 12, 13)}
         self.p = dict(self.set)
         self.k = [0.0, 0.0]
         self.writes = []
+        self.reads = []
         self.missing_after = missing_after or {}
+        self.silent_after = silent_after      # from then on nothing answers at all (a hung board)
 
     def set_sampling_interval(self, ms):
         self.dt = ms / 1000
@@ -236,6 +239,9 @@ class ModelSegment:
         return bytes(((c << 6) >> 8, (c << 6) & 0xC0))
 
     def i2c_read_once(self, address, count, register=None, timeout_s=None):
+        self.reads.append((self.tick, address, timeout_s))
+        if self.silent_after is not None and self.tick * self.dt >= self.silent_after:
+            raise FirmataTimeout(f"no I2C reply from address {address} from {self.name} within {timeout_s:g} s")
         if address in self.missing_after and self.tick * self.dt >= self.missing_after[address]:
             return I2CReply(address, 0, b"", short=True)
         if register == 19:
@@ -321,6 +327,20 @@ def test_loop_a_missing_regulator_stops_and_its_vent_is_not_claimed():
     assert "\n" not in text and "actuators vented" not in text
     assert text.endswith("vent not confirmed for actuator 2 of skin 1 (11 (0x0B)), control stopped"), text
     assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
+
+
+def test_loop_a_silent_board_stops_and_the_vent_does_not_wait_on_every_regulator():
+    board = ModelSegment(kb=0.03, silent_after=2.0)
+    with pytest.raises(ControlStopped) as e:
+        track(board, [model_skin(board, kb=0.03)], step(2.0, 0.0, 4.0, 0.5), "combined")
+    text = str(e.value)
+    assert "\n" not in text and text.startswith("no I2C reply from address")
+    assert text.endswith("vent not confirmed for actuator 1 of skin 1 (10 (0x0A)), actuator 2 of skin 1 (11 (0x0B)), "
+                         "actuator 3 of skin 1 (12 (0x0C)), actuator 4 of skin 1 (13 (0x0D)), control stopped"), text
+    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}   # the vents were sent
+    # the loop's read that found the board silent, then the vent's first confirmation (at most 1 s),
+    # and no more: the others are not waited for
+    assert board.reads[-2:] == [(board.tick, 20, 2.0), (board.tick, 10, 1.0)]
 
 
 def test_hold_a_lost_board_is_named_and_the_estimate_goes_on():
