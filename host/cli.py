@@ -9,13 +9,14 @@ a device path, ``socket://``, ``rfc2217://`` or ``softloop://RIG``. Tables are p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import json
 import math
 import os
 import sys
-from typing import Any, Callable, Sequence, TextIO
+from typing import Any, Callable, Iterator, Sequence, TextIO
 
 from host import protocols
 from host.errors import HostError, OutputError
@@ -311,8 +312,10 @@ def _open_board(args: argparse.Namespace, default_port: str | None = None) -> Fi
 
 
 class _ResultFile:
-    """A CSV file opened before the run, so a bad path fails at once (exit 2); a write or the close
-    that fails later (a full disk, a share gone) raises OutputError naming the file (exit 1)."""
+    """A CSV result file: a path that cannot be opened is a ValueError (exit 2); a write or the close
+    that fails later (a full disk, a share gone) raises OutputError naming the file (exit 1). Used as
+    a context manager: when the block ends in an error, a close that fails too is ignored, so the
+    error in flight (an interrupt, a board that stopped answering) is the one reported."""
 
     def __init__(self, path: str):
         self.path = path
@@ -333,6 +336,18 @@ class _ResultFile:
         except OSError as exc:
             raise self._failed(exc) from None
 
+    def __enter__(self) -> "_ResultFile":
+        return self
+
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is None:
+            self.close()
+            return
+        try:
+            self._fh.close()
+        except OSError:
+            pass
+
     def _failed(self, exc: OSError) -> OutputError:
         return OutputError(f"cannot write {self.path}: {exc.strerror or exc} (the file is incomplete)")
 
@@ -342,6 +357,17 @@ def _open_output(path: str | None) -> _ResultFile | None:
     if path is None or path == "-":
         return None
     return _ResultFile(path)
+
+
+@contextlib.contextmanager
+def _result_file(path: str | None) -> Iterator[_ResultFile | None]:
+    """`_open_output` for a block (see `_ResultFile`)."""
+    fh = _open_output(path)
+    if fh is None:
+        yield None
+        return
+    with fh:
+        yield fh
 
 
 # ---------------------------------------------------------------------------------------------
@@ -529,8 +555,7 @@ def _write_csv(rows, fh: TextIO | _ResultFile) -> None:
 def _run_protocol(args, out: TextIO, run):
     """Open the board, run `run(board)` and write its CSV rows where `--csv` says. Returns
     (result, port name), or None when the CSV went to stdout and nothing else is to be printed."""
-    fh = _open_output(args.csv)
-    try:
+    with _result_file(args.csv) as fh:
         with _open_board(args) as board:
             res = run(board)
             port = board.name
@@ -539,9 +564,6 @@ def _run_protocol(args, out: TextIO, run):
         elif args.csv == "-":
             _write_csv(res.csv_rows(), out)
             return None
-    finally:
-        if fh is not None:
-            fh.close()
     return res, port
 
 
@@ -612,8 +634,7 @@ def cmd_log(args, out: TextIO) -> int:
     check_interval(args.interval_ms, len(args.addresses))
     if args.json and args.csv == "-":
         raise UsageError("log: --json and --csv - both want stdout; give --csv a file name")
-    fh = _open_output(args.csv)
-    try:
+    with _result_file(args.csv) as fh:
         to_stdout_csv = fh is None and not args.json
         writer = csv.writer(fh if fh is not None else out, lineterminator="\n")
         if fh is not None or to_stdout_csv:
@@ -631,9 +652,6 @@ def cmd_log(args, out: TextIO) -> int:
                         out.write(json.dumps({"time_s": round(s.t_s, 6), "address": s.address,
                                               "counts10": s.counts10, "kpa": round(s.kpa, 4)}) + "\n")
             port = board.name
-    finally:
-        if fh is not None:
-            fh.close()
     if fh is not None:
         summary = {a: {"n": len(v), "mean_kpa": sum(v) / len(v) if v else math.nan,
                        "min_kpa": min(v, default=math.nan), "max_kpa": max(v, default=math.nan)}
@@ -807,12 +825,9 @@ def _write_outputs(args, out: TextIO, rows, plot) -> bool:
     if args.csv == "-":
         _write_csv(rows, out)
         return True
-    if args.csv:
-        fh = _open_output(args.csv)
-        try:
+    with _result_file(args.csv) as fh:
+        if fh is not None:
             _write_csv(rows, fh)
-        finally:
-            fh.close()
     return False
 
 
@@ -1307,7 +1322,10 @@ def main(argv: Sequence[str] | None = None, *, stdout: TextIO | None = None) -> 
     """Run the CLI; returns the exit status (console script ``softloop``)."""
     if stdout is None and hasattr(sys.stdout, "reconfigure"):
         # a terminal that cannot show a degree sign must not cost the run's results: escape it
-        sys.stdout.reconfigure(errors="backslashreplace")
+        try:
+            sys.stdout.reconfigure(errors="backslashreplace")
+        except (ValueError, OSError):   # a closed or broken stdout: the command's output will say so
+            pass
     out = stdout if stdout is not None else sys.stdout
     parser = build_parser()
     try:

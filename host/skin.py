@@ -173,11 +173,12 @@ class Skin:
             reg.set_mode(Mode.AUTO)
 
     def vent(self) -> list[str]:
-        """Every actuator to atmosphere (manual mode, release), ignoring errors. Returns the actuators
-        whose vent is not confirmed (empty: all vented). StandardFirmata reports no write's NACK, so
-        each regulator is read once after the writes (at most 1 s each): one that answers has taken
-        them. Once a read gets no answer at all, the board is silent and the rest go unconfirmed
-        without waiting."""
+        """Every actuator to atmosphere; the actuators whose vent is not confirmed (``vent_all``)."""
+        return vent_all([self])
+
+    def _send_vent(self) -> list[bool]:
+        """The vent writes (manual mode, release) to every regulator, ignoring errors; per regulator,
+        whether they went out."""
         sent = []
         for reg in self.regulators:
             try:
@@ -187,27 +188,32 @@ class Skin:
                 sent.append(True)
             except Exception:
                 sent.append(False)
-        unconfirmed, silent = [], False
-        timeout_s = min(self.firmata.reply_timeout_s, 1.0)
-        for i, (reg, ok) in enumerate(zip(self.regulators, sent)):
-            if ok and not silent:
-                try:
-                    reply = self.firmata.i2c_read_once(reg.address, 2, register=Reg.PRESSURE_HIGH, timeout_s=timeout_s)
-                    ok = not reply.short and len(reply.data) == 2
-                except FirmataTimeout:
-                    ok, silent = False, True
-                except Exception:
-                    ok = False
-            else:
-                ok = False
-            if not ok:
-                unconfirmed.append(f"actuator {i + 1} of skin {self.number} ({describe_address(reg.address)})")
-        return unconfirmed
+        return sent
 
 
 def vent_all(skins: Sequence[Skin]) -> list[str]:
-    """Vent every skin (``Skin.vent``); the actuators whose vent is not confirmed."""
-    return [a for s in skins for a in s.vent()]
+    """Every actuator of every skin to atmosphere, ignoring errors. Returns the actuators whose vent
+    is not confirmed (empty: all vented). StandardFirmata reports no write's NACK, so once all the
+    writes are out each regulator is read once (at most 1 s each): one that answers has taken them.
+    Once a read gets no answer at all the board is silent, and the rest go unconfirmed without
+    waiting."""
+    sent = [(s, i, reg, ok) for s in skins for (i, reg), ok in zip(enumerate(s.regulators), s._send_vent())]
+    unconfirmed, silent = [], False
+    for s, i, reg, ok in sent:
+        if ok and not silent:
+            try:
+                reply = s.firmata.i2c_read_once(reg.address, 2, register=Reg.PRESSURE_HIGH,
+                                                timeout_s=min(s.firmata.reply_timeout_s, 1.0))
+                ok = not reply.short and len(reply.data) == 2
+            except FirmataTimeout:
+                ok, silent = False, True
+            except Exception:
+                ok = False
+        else:
+            ok = False
+        if not ok:
+            unconfirmed.append(f"actuator {i + 1} of skin {s.number} at {describe_address(reg.address)}")
+    return unconfirmed
 
 
 def clamp_psi(p: float, lo: float = MIN_PSI, hi: float = MAX_PSI) -> tuple[float, bool]:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import importlib.util
+from pathlib import Path
 from typing import Iterator
 
 import serial
@@ -65,14 +66,17 @@ def _emulator_state() -> str:
     """Why pyserial found no ``softloop://`` handler: the emulator is absent, or present but its
     import failed (pyserial swallows the ImportError). Told apart without importing it: only the
     top-level package is looked up, which runs none of its code."""
-    top = SOFTLOOP_HANDLER_PACKAGE.split(".")[0]
+    top, *inner = SOFTLOOP_HANDLER_PACKAGE.split(".")
     try:
         spec = importlib.util.find_spec(top)
     except (ImportError, ValueError):
         spec = None
-    if spec is None:
+    # another project's package of the same name is not the emulator: look for the handler's file
+    handler = Path(*inner, "protocol_softloop.py")
+    where = next((Path(d) for d in (spec.submodule_search_locations or []) if (Path(d) / handler).is_file()),
+                 None) if spec is not None else None
+    if where is None:
         return f"(package {SOFTLOOP_HANDLER_PACKAGE}), which is not installed"
-    where = next(iter(spec.submodule_search_locations or []), spec.origin)
     return (f"(package {SOFTLOOP_HANDLER_PACKAGE}), which is installed at {where} but does not import: a "
             "module it needs is missing, or the install is older than the sources (pip install -e . again)")
 

@@ -16,8 +16,7 @@ Run from the repository root:   python -m tests.benchmarks.run  [--quick]
 6. Real-time factor of `skin-2seg` (8 asm-2018 regulators, 12 capacitive boards) tracking the
    spiral of seed 8.5.2 for 60 s of virtual time (10 s with --quick) under one combined
    feedforward + feedback controller per segment (generalized Kb = 60 kN mm^2, seed 7.4.2),
-   through `softloop://` after a shortened calibration that is not timed (one calibration, each run
-   on a fresh rig).
+   through `softloop://` after a shortened calibration that is not timed (each run on a fresh rig).
 
 Each figure but the gain search is the fastest of `RUNS` (3) runs, every run printed (one run with
 --quick): the machine's speed moves by up to a factor of two within minutes, and the fastest run is
@@ -150,14 +149,12 @@ QUICK_SKIN_CALIBRATION = dict(sensor_repeats=2, sensor_lengths_mm=[95.0 + 5.0 * 
 
 
 def skin_spiral_rtf(duration_s: float, runs: int = 1) -> list[tuple[float, float, float]]:
-    """(virtual s, wall s, real-time factor) of each run, each on a fresh rig (the rig is seeded, so
-    the one calibration made on the first fits them all)."""
-    cal = None
+    """(virtual s, wall s, real-time factor) of each run, each on a fresh rig calibrated first (not
+    timed): a calibration belongs to the sensors it stretched, which keep a plastic set (eq. 8.8)."""
     out = []
     for _ in range(runs):
         with Firmata.open("softloop://skin-2seg", timeout_s=10) as board:
-            if cal is None:
-                cal = skin_calibrate(board, lab_layouts(2), **QUICK_SKIN_CALIBRATION)
+            cal = skin_calibrate(board, lab_layouts(2), **QUICK_SKIN_CALIBRATION)
             skins = [Skin(board, s.layout, s) for s in cal.skins]
             v0, w0 = board.port.virtual_time_s, time.perf_counter()
             track(board, skins, spiral(duration_s), "combined", kb_n_m2=kn_mm2_to_n_m2(60.0))

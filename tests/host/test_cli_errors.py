@@ -147,6 +147,15 @@ def test_a_result_file_that_cannot_be_written_to_the_end_is_one_line(capsys):
     assert one_line(err) == "softloop: error: cannot write /dev/full: No space left on device (the file is incomplete)"
 
 
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs Linux's /dev/full")
+def test_a_result_file_failing_to_close_does_not_hide_the_error_that_ended_the_run(capsys):
+    # the header row waits in the file's buffer; the run ends on a missing board and the close then
+    # fails too: the board's error is the one the user needs
+    code, out, err = run(capsys, "--port", "softloop://regulator-bench", "log", "38", "99", "--duration", "0.5",
+                         "--csv", "/dev/full")
+    assert code == 1 and one_line(err) == "softloop: error: no device ACKs at I2C address 99 (0x63)"
+
+
 def test_an_os_error_no_command_expected_is_one_line(capsys, monkeypatch):
     import host.cli as cli
 
@@ -173,3 +182,10 @@ def test_an_emulator_that_does_not_import_is_told_from_a_missing_one(tmp_path):
                         f"emulator (package bus.urlhandler), which is installed at {bus} but does not import: a "
                         "module it needs is missing, or the install is older than the sources (pip install -e . "
                         "again)\n")
+    # another project's `bus` (no softloop handler in it) is not a broken emulator
+    (bus / "urlhandler" / "protocol_softloop.py").unlink()
+    p = subprocess.run([sys.executable, "-m", "host", "--port", "softloop://regulator-bench", "info"], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1
+    assert p.stderr == ("softloop: error: cannot open softloop://regulator-bench: softloop:// ports need the softloop "
+                        "emulator (package bus.urlhandler), which is not installed\n")

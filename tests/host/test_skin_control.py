@@ -325,7 +325,7 @@ def test_loop_a_missing_regulator_stops_and_its_vent_is_not_claimed():
         track(board, [model_skin(board, kb=0.03)], step(2.0, 0.0, 4.0, 0.5), "combined")
     text = str(e.value)
     assert "\n" not in text and "actuators vented" not in text
-    assert text.endswith("vent not confirmed for actuator 2 of skin 1 (11 (0x0B)), control stopped"), text
+    assert text.endswith("vent not confirmed for actuator 2 of skin 1 at 11 (0x0B), control stopped"), text
     assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}
 
 
@@ -335,12 +335,22 @@ def test_loop_a_silent_board_stops_and_the_vent_does_not_wait_on_every_regulator
         track(board, [model_skin(board, kb=0.03)], step(2.0, 0.0, 4.0, 0.5), "combined")
     text = str(e.value)
     assert "\n" not in text and text.startswith("no I2C reply from address")
-    assert text.endswith("vent not confirmed for actuator 1 of skin 1 (10 (0x0A)), actuator 2 of skin 1 (11 (0x0B)), "
-                         "actuator 3 of skin 1 (12 (0x0C)), actuator 4 of skin 1 (13 (0x0D)), control stopped"), text
+    assert text.endswith("vent not confirmed for actuator 1 of skin 1 at 10 (0x0A), actuator 2 of skin 1 at 11 (0x0B), "
+                         "actuator 3 of skin 1 at 12 (0x0C), actuator 4 of skin 1 at 13 (0x0D), control stopped"), text
     assert {a for _, a, d in board.writes if d == bytes((18, 0))} == {10, 11, 12, 13}   # the vents were sent
     # the loop's read that found the board silent, then the vent's first confirmation (at most 1 s),
     # and no more: the others are not waited for
     assert board.reads[-2:] == [(board.tick, 20, 2.0), (board.tick, 10, 1.0)]
+
+
+def test_vent_of_two_skins_on_a_silent_board_waits_once():
+    from host.skin import vent_all
+    board = ModelSegment(kb=0.03, silent_after=-1.0)
+    skins = [model_skin(board, kb=0.03), Skin(board, LAB_LAYOUTS[1])]
+    unconfirmed = vent_all(skins)
+    assert unconfirmed == [f"actuator {i % 4 + 1} of skin {i // 4 + 1} at {a} (0x{a:02X})" for i, a in enumerate(range(10, 18))]
+    assert {a for _, a, d in board.writes if d == bytes((18, 0))} == set(range(10, 18))
+    assert board.reads == [(board.tick, 10, 1.0)]          # one read of at most 1 s for the eight
 
 
 def test_hold_a_lost_board_is_named_and_the_estimate_goes_on():
