@@ -137,11 +137,10 @@ def _check14(name: str, value: int) -> int:
 
 def to_7bit_pairs(values: Iterable[int]) -> bytes:
     """Each value (0..16383, usually a byte) as LSB (bits 0-6), MSB (bits 7-13)."""
-    out = bytearray()
+    values = tuple(values)
     for v in values:
         _check14("value", v)
-        out += bytes((v & 0x7F, v >> 7))
-    return bytes(out)
+    return bytes([b for v in values for b in (v & 0x7F, v >> 7)])
 
 
 def from_7bit_pairs(data: bytes) -> list[int]:
@@ -857,11 +856,14 @@ class Firmata:
     def send(self, message: Message | bytes) -> None:
         data = message if isinstance(message, (bytes, bytearray)) else message.encode()
         self._unsynced = True
-        with transport.guard(self.name):
-            self.port.write(data)
-            flush = getattr(self.port, "flush", None)
+        port = self.port
+        try:
+            port.write(data)
+            flush = getattr(port, "flush", None)
             if flush is not None:
                 flush()
+        except transport.IO_ERRORS as exc:
+            raise transport.vanished(self.name, exc) from exc
 
     def poll(self) -> list[Message]:
         """One read from the port (blocking at most one read timeout) and what arrived with it;

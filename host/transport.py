@@ -23,16 +23,14 @@ installed, that one scheme fails with a clear :class:`PortError` and every other
 Errors: :func:`open_port` turns every way opening can fail (no such device, busy or locked,
 permission, refused TCP connection, unknown scheme or rig) into a :class:`PortError` whose message
 is one line. Reads and writes that fail later (the USB cable pulled, the emulator gone) are mapped
-to ``PortError("port X vanished ...")`` by :func:`guard` and the Firmata client.
+to ``PortError("port X vanished ...")`` (:func:`vanished`) by the Firmata client.
 """
 
 from __future__ import annotations
 
-import contextlib
 import errno
 import importlib.util
 from pathlib import Path
-from typing import Iterator
 
 import serial
 
@@ -145,18 +143,10 @@ def vanished(port: str, exc: BaseException) -> PortError:
     return PortError(f"port {port} vanished" + (f" ({detail})" if detail else ""))
 
 
-#: what a failing open port raises (a hot read loop catches these itself instead of using `guard`)
+#: what a failing open port raises (the Firmata client maps them to `vanished`)
 try:  # pyserial's POSIX backend lets termios.error (not an OSError) out of flush() and friends
     import termios
     IO_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, termios.error)
 except ImportError:  # Windows
     IO_ERRORS = (serial.SerialException, OSError)
 
-
-@contextlib.contextmanager
-def guard(port: str) -> Iterator[None]:
-    """Map I/O failures on an open port to ``PortError("port X vanished")``."""
-    try:
-        yield
-    except IO_ERRORS as exc:
-        raise vanished(port, exc) from exc
