@@ -352,21 +352,13 @@ class _ResultFile:
         return OutputError(f"cannot write {self.path}: {exc.strerror or exc} (the file is incomplete)")
 
 
-def _open_output(path: str | None) -> _ResultFile | None:
-    """The `--csv` file (None for none or stdout)."""
-    if path is None or path == "-":
-        return None
-    return _ResultFile(path)
-
-
 @contextlib.contextmanager
 def _result_file(path: str | None) -> Iterator[_ResultFile | None]:
-    """`_open_output` for a block (see `_ResultFile`)."""
-    fh = _open_output(path)
-    if fh is None:
+    """The `--csv` file for a block (None for none or stdout; see `_ResultFile`)."""
+    if path is None or path == "-":
         yield None
         return
-    with fh:
+    with _ResultFile(path) as fh:
         yield fh
 
 

@@ -188,9 +188,9 @@ def main(argv: list[str] | None = None) -> int:
             rtf_n, cost = max((scaling_rtf(n, Path(d), 5.0 if args.quick else 30.0) for _ in range(runs)),
                               key=lambda r: r[0])
             print(f"{n:18d} | {rtf_n:16.0f} | {cost:.4f}")
-    rates = [(i2c_throughput(20_000 if args.quick else 100_000),) for _ in range(runs)]
-    print(f"virtual I2C: {max(rates)[0]:,.0f} pressure-read transactions per wall second"
-          + ("" if runs < 2 else f" (the fastest of {runs} runs: {', '.join(f'{r[0] / 1e6:.2f}' for r in rates)} million)"))
+    rates = [i2c_throughput(20_000 if args.quick else 100_000) for _ in range(runs)]
+    print(f"virtual I2C: {max(rates):,.0f} pressure-read transactions per wall second"
+          + ("" if runs < 2 else f" (the fastest of {runs} runs: {', '.join(f'{r / 1e6:.2f}' for r in rates)} million)"))
     got = [beam_pid_rtf(30.0 if args.quick else 120.0) for _ in range(runs)]
     v, w, rtf = max(got, key=lambda r: r[-1])
     print(f"sma-prismatic under the 10 Hz PID: {v:.1f} s virtual in {w:.2f} s wall -> "
