@@ -227,14 +227,14 @@ class Regulator:
 
     # ----- presence and pressure
 
-    def read_counts10(self) -> int:
+    def read_counts10(self, timeout_s: float | None = None) -> int:
         """The 10-bit pressure reading (write [19], read 2)."""
-        reply = self.firmata.i2c_read_once(self.address, 2, register=Reg.PRESSURE_HIGH)
+        reply = self.firmata.i2c_read_once(self.address, 2, register=Reg.PRESSURE_HIGH, timeout_s=timeout_s)
         return _reading_from_reply(reply, self.address, self.transfer)
 
-    def ensure_present(self) -> None:
+    def ensure_present(self, timeout_s: float | None = None) -> None:
         """Raise :class:`NoDevice` unless a 2-byte pressure read returns 2 bytes."""
-        self.read_counts10()
+        self.read_counts10(timeout_s)
 
     def read(self) -> Reading:
         c = self.read_counts10()

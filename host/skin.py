@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 from host.capsensor import CapSensor
 from host.errors import FirmataTimeout, NoDevice
 from host.firmata import Firmata
-from host.regulator import PAPER_HALF_BAND, Mode, Reg, Regulator, State, describe_address
+from host.regulator import PAPER_HALF_BAND, Mode, Regulator, State, describe_address
 
 if TYPE_CHECKING:  # pragma: no cover
     from host.skin_calibration import SkinCalibration
@@ -200,18 +200,16 @@ def vent_all(skins: Sequence[Skin]) -> list[str]:
     sent = [(s, i, reg, ok) for s in skins for (i, reg), ok in zip(enumerate(s.regulators), s._send_vent())]
     unconfirmed, silent = [], False
     for s, i, reg, ok in sent:
+        confirmed = False
         if ok and not silent:
             try:
-                reply = s.firmata.i2c_read_once(reg.address, 2, register=Reg.PRESSURE_HIGH,
-                                                timeout_s=min(s.firmata.reply_timeout_s, 1.0))
-                ok = not reply.short and len(reply.data) == 2
+                reg.ensure_present(min(s.firmata.reply_timeout_s, 1.0))
+                confirmed = True
             except FirmataTimeout:
-                ok, silent = False, True
+                silent = True
             except Exception:
-                ok = False
-        else:
-            ok = False
-        if not ok:
+                pass
+        if not confirmed:
             unconfirmed.append(f"actuator {i + 1} of skin {s.number} at {describe_address(reg.address)}")
     return unconfirmed
 
