@@ -85,9 +85,12 @@ the state is still within half of ``RELINEARISE_DQ`` of the last evaluation's, t
 geometry (curves, weights, compliance: the state's part, ``_geometry``) is kept and only the
 interface balance and the loads are redone (``_relinearise_pressures``, about half the cost): the
 regulators' bang-bang sawtooth (~6 kPa at ~50 Hz) carries a nearly slack McKibben across its kink
-every cycle, which on the host's spiral forced half of all evaluations. A step whose pressures equal
-the last ones and whose state has converged (|q_pred - q| below tolerance at an evaluation) costs
-nothing.
+every cycle, which on the host's spiral forced half of all evaluations. The same sawtooth brings the
+pressures back, so the linearisations made on one geometry are kept (``LINEARISATIONS_KEPT``), and a
+pressure change that lands in an earlier one's range takes it again at no cost: on the closed-loop
+skin-2seg spiral (60 s) 123 of 328 such changes, leaving 205 pressure-only evaluations of 497. A
+step whose pressures equal the last ones and whose state has converged (|q_pred - q| below
+tolerance at an evaluation) costs nothing.
 Against RK4 on the exact loads (tests/plants/test_skin_robot.py, tests/benchmarks/bench_skin_plant.py)
 the curvatures stay within ~0.005 m^-1 and the lengths within ~0.08 mm under pressures sweeping
 0-25 psi in 3 s, within 0.002 m^-1 and 0.01 mm along the host's spiral. The largest of these come
@@ -95,7 +98,8 @@ from an evaluation that lands where an actuator's force is at its clip: the forw
 the Jacobian then straddle the kink, and the linearisation is off until the next evaluation (on
 skin-2seg's eight-curve sweep, 0.0024 m^-1 and 0.056 mm for ~50 ms, against 0.0008 and 0.016 mm
 elsewhere). Under pressures with the regulators' sawtooth on them, keeping the geometry moves the
-largest curvature error from 0.0029 to 0.0039 m^-1 over 5 s (lengths unchanged, 0.065 mm).
+largest curvature error from 0.0029 to 0.0039 m^-1 over 5 s, and taking kept linearisations again
+brings it to 0.0033 with 171 evaluations instead of 205 (lengths unchanged, 0.065 mm).
 
 Buckling (eq. 8.31) is checked against the compressive axial load of each segment and *reported*; the
 plant does not buckle. (A skin's tension follows the surface, which is not an Euler load; the check is
@@ -109,6 +113,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
@@ -128,6 +133,21 @@ __all__ = ["SkinRobotParams", "SkinRobot", "preset_params", "build_robot", "ACTU
 PSI_PA = 6894.757293168
 #: quadrature weights of int_0^1 f(u) (2u - 1) du (the own weight's averaged moment, `_gravity`)
 _OWN_WEIGHTS = GL_WEIGHTS * (2.0 * GL_NODES - 1.0)
+
+
+class _Linearisation(NamedTuple):
+    """One linearisation of the motion (``SkinRobot._linearisation``): the evaluation it was made
+    from, its modes (lam None: no modal form, A instead), the pressure terms (z = zc + Z (p, p^2))
+    and the pressures within which it holds (per actuator, clipped at 0 as the force laws take them)."""
+    ev: dict
+    lam: np.ndarray | None
+    Wy: np.ndarray
+    Vi: np.ndarray | None
+    A: np.ndarray
+    Z: np.ndarray
+    zc: np.ndarray
+    p_lo: np.ndarray
+    p_hi: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -185,8 +205,14 @@ class SkinRobot:
     (``_relinearise_pressures``). Past it the loads are evaluated at the present state: expanding
     the state further away errs by its square, and an actuator that went slack by the motion alone
     would keep the branch it had at the expansion (without this bound the fast path errs 7x more
-    against RK4 on the 8-curve sweep of tests/plants/test_skin_robot.py). At 0.5, 300 of the ~700
-    evaluations of the host's spiral keep the geometry, at 0.25 160."""
+    against RK4 on the 8-curve sweep of tests/plants/test_skin_robot.py). The host's closed-loop
+    spiral (60 s, measured 2026-12-24 before linearisations were kept) cost 559 evaluations at 0.5,
+    273 of them on a kept geometry; 0.4 and 0.75 cost more in all (a full evaluation is ~1.6 pressure-only
+    ones)."""
+    LINEARISATIONS_KEPT = 6
+    """Linearisations kept per geometry for pressures that come back (``_relinearise_pressures``): on
+    the host's spiral about a third of the pressure changes that leave a linearisation's range land
+    in an earlier one's; beyond the last few, hits are rare and each costs a look."""
     MODAL_COND_MAX = 1e6
     """Largest entry of the inverse of the (unit-column) eigenvector matrix of the linearised dynamics,
     about its condition number, for the modal closed form; past it (near-defective modes) each step
@@ -342,6 +368,8 @@ class SkinRobot:
         self.time_s = 0.0
         self.evaluations = 0  # of the loads (``_evaluate``): the plant's cost
         self.pressure_evaluations = 0  # of those, on the last one's geometry (``_relinearise_pressures``)
+        self.linearisations_reused = 0  # pressure changes met by a linearisation kept on that geometry
+        self._lins: list[_Linearisation] = []  # this geometry's linearisations, the latest first
         self._q = np.tile(np.array([0.0, 0.0, 1.0, 0.0]), (S, 1))
         self._p_itf = np.zeros(S * M)
         self._p_act = np.zeros(self.n_actuators)
@@ -467,8 +495,18 @@ class SkinRobot:
             self._outv = (self._Wy @ self._y).real + self._off
         return self._outv
 
-    def _linearise(self, ev: dict) -> None:
-        """Set up the motion until the next evaluation from an evaluation at (q0, p0) with its Jacobians.
+    def _linearise(self, ev: dict, same_geometry: bool = False) -> None:
+        """Set up the motion until the next evaluation from an evaluation at (q0, p0) with its Jacobians
+        (``_linearisation``), and keep it for ``_relinearise_pressures`` while the geometry lasts."""
+        lin = self._linearisation(ev)
+        if same_geometry:
+            self._lins = [lin] + self._lins[:self.LINEARISATIONS_KEPT - 1]
+        else:
+            self._lins = [lin]
+        self._install(lin)
+
+    def _linearisation(self, ev: dict) -> _Linearisation:
+        """The motion's closed form from an evaluation at (q0, p0) with its Jacobians.
 
         q_pred(q, p) ~ q0 + r0 + J (q - q0) + J_p (p - p0) (r0 = q_pred(q0, p0) - q0), so the
         Kelvin-Voigt law dq/dt = (q_pred - q) / tau becomes linear in y = q - q0 with constant
@@ -520,11 +558,11 @@ class SkinRobot:
             Vi = np.full((n, n), np.inf)
         if np.abs(Vi).max() < self.MODAL_COND_MAX and np.abs(lam).min() > 1e-9 / tau:
             d = -1.0 / (tau * lam)
-            self._lam, self._Wy, self._y, self._Vi = lam, Wq @ V, np.zeros(n, complex), Vi
+            Wy = Wq @ V
             fc, fp = d * (Vi @ ev["r0"]), d[:, None] * (Vi @ Jp)
-            oc, op = self._Wy @ fc, self._Wy @ fp + Wp  # outputs at w = 0: z = z*
+            oc, op = Wy @ fc, Wy @ fp + Wp  # outputs at w = 0: z = z*
         else:
-            self._lam, self._Wy, self._y, self._A = None, Wq, np.zeros(n), A
+            lam, Wy, Vi = None, Wq, None
             fc, fp = ev["r0"] / tau, Jp / tau
             oc, op = np.zeros(Wq.shape[0]), Wp
         # everything affine in (dp, dp^2), dp = p - p0; the limits' rows are dp - hi and lo - dp
@@ -537,11 +575,17 @@ class SkinRobot:
         # Z1 dp + Z2 dp^2 = (Z1 - 2 Z2 p0) p + Z2 p^2 + (Z2 p0^2 - Z1 p0)
         p0 = ev["p"][ai]
         Z1, Z2 = Z[:, :na], Z[:, na:]
-        self._zc = zc + Z2 @ (p0 * p0) - Z1 @ p0
+        zc = zc + Z2 @ (p0 * p0) - Z1 @ p0
         Z1 -= 2.0 * Z2 * p0  # (a view: Z becomes the matrix on (p, p^2))
-        self._Z = Z
-        self._ev = ev
-        self._q0 = ev["q"]
+        return _Linearisation(ev, lam, Wy, Vi, A, Z, zc, p0 + lo, p0 + hi)
+
+    def _install(self, lin: _Linearisation) -> None:
+        """Follow `lin` from the state at its expansion (its modal equilibrium at the present pressures)."""
+        n, na = self._n, self.n_actuators
+        self._lam, self._Wy, self._Vi, self._A, self._Z, self._zc = lin.lam, lin.Wy, lin.Vi, lin.A, lin.Z, lin.zc
+        self._y = np.zeros(n, complex) if lin.lam is not None else np.zeros(n)
+        self._ev = lin.ev
+        self._q0 = lin.ev["q"]
         self._u = np.zeros(2 * na)
         self._u[:na] = np.maximum(self._p_act, 0.0)
         self._h = None
@@ -563,11 +607,23 @@ class SkinRobot:
         with the new pressures, on that evaluation's geometry (``_geometry``: the curves, the weights
         and the compliance do not depend on the pressures), linearised anew, and the motion carried on
         from where it has got to (its deviation from q0). Costs about half an evaluation; the state's
-        expansion keeps its age (``evaluation_interval_s``) and range (``RELINEARISE_DQ``)."""
+        expansion keeps its age (``evaluation_interval_s``) and range (``RELINEARISE_DQ``).
+
+        The pressures often come back: the regulators' sawtooth carries an actuator to and fro across
+        its kink every cycle. A linearisation already made on this geometry whose pressure range holds
+        the present pressures is taken again instead (``LINEARISATIONS_KEPT``): it is the one a new
+        evaluation would be, up to where in that range it was expanded."""
         y = (self._current_q() - self._q0).reshape(-1)
         since = self._since_eval
-        self.pressure_evaluations += 1
-        self._linearise(self._loads(self._ev["geometry"]))
+        u = self._u[:self.n_actuators]
+        for lin in self._lins:
+            if np.all(u >= lin.p_lo) and np.all(u <= lin.p_hi):
+                self.linearisations_reused += 1
+                self._install(lin)
+                break
+        else:
+            self.pressure_evaluations += 1
+            self._linearise(self._loads(self._ev["geometry"]), same_geometry=True)
         self._since_eval = since
         if self._lam is not None:   # modal coordinates: z = V^-1 y, held as w = z - z*
             self._y = self._y + self._Vi @ y

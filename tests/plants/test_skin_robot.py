@@ -406,14 +406,17 @@ def sawtooth_pressures(t, periods=(3.1, 4.3, 5.7, 2.6, 6.9, 3.7, 4.9, 2.9)):
 
 
 def test_fast_path_keeps_the_geometry_for_pressure_changes_and_follows_the_exact_motion():
-    # pressure-forced evaluations near the last one reuse its geometry (_relinearise_pressures);
-    # the motion stays on RK4's (measured 2026-12-24: 0.0039 m^-1 and 0.065 mm over 5 s, 0.0029 and
-    # 0.065 when every such evaluation starts afresh)
+    # pressure-forced evaluations near the last one reuse its geometry (_relinearise_pressures), and
+    # pressures that come back to an earlier linearisation's range on that geometry take it again;
+    # the motion stays on RK4's (measured 2026-12-24 over 2 s: 0.0029 m^-1 and 0.065 mm, with 69
+    # evaluations of which 22 on the kept geometry and 14 linearisations taken again, against 83, 36
+    # and none when none is kept; over 5 s 0.0033 against 0.0039 m^-1, 171 against 205 evaluations)
     fast = build_robot("skin-2seg", rng=np.random.default_rng(4))
     ref = build_robot("skin-2seg", rng=np.random.default_rng(4))
     k, la, ls = fast_motion(fast, sawtooth_pressures, 2.0)
     k0, la0, ls0 = exact_motion(ref, sawtooth_pressures, 2.0)
     assert fast.pressure_evaluations >= 10
+    assert fast.linearisations_reused >= 5
     assert fast.evaluations < 0.4 * 400
     assert np.abs(k - k0).max() < 0.006  # m^-1
     assert np.abs(la - la0).max() < 0.08e-3 and np.abs(ls - ls0).max() < 0.08e-3
