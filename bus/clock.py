@@ -105,6 +105,7 @@ class Simulator:
         self.now = 0
         self._heap: list[tuple[int, int, int, Event]] = []
         self._seq = itertools.count()
+        self._requested = False   # `request_stop()` since the last `run(until_request=True)` saw it
 
     # --- scheduling -------------------------------------------------------------------------
     def call_at(self, time_ns: int, callback: Callable[..., Any], *args: Any, priority: int = 0) -> Event:
@@ -123,6 +124,13 @@ class Simulator:
         proc.event = self.call_later(0, proc._resume)
         return proc
 
+    def request_stop(self) -> None:
+        """Make a `run(..., until_request=True)` return True after the event in progress, or the next
+        such run at once. For a caller whose wait ends on something an event does (bytes arriving):
+        the event says so, instead of the run asking a `stop()` after every event. A bool store, so
+        another thread may call it too."""
+        self._requested = True
+
     def peek(self) -> int | None:
         """Time of the next live event, or None when nothing is pending."""
         heap = self._heap
@@ -131,20 +139,32 @@ class Simulator:
         return heap[0][0] if heap else None
 
     # --- running ----------------------------------------------------------------------------
-    def run(self, until: int | None = None, stop: Callable[[], bool] | None = None) -> bool:
-        """Run events up to and including time `until` (ns), or until `stop()` is true.
+    def run(self, until: int | None = None, stop: Callable[[], bool] | None = None,
+            until_request: bool = False, stop_every: int = 1) -> bool:
+        """Run events up to and including time `until` (ns), or until `stop()` is true (asked before
+        the first event and then before every `stop_every`-th), or (with `until_request`) until
+        `request_stop()` has been called, which this run then clears. Runs nested in an event's
+        callback without `until_request` leave a request to it.
 
-        Returns True when `stop` ended the run. When the run reaches `until`, `now` is set to it
-        even if no event falls exactly there, so callers can treat `until` as "time has passed".
+        Returns True when `stop` or a request ended the run. When the run reaches `until`, `now` is
+        set to it even if no event falls exactly there, so callers can treat `until` as "time has
+        passed".
         """
         if until is not None and until < self.now:
             raise ValueError(f"run(until={until}) is before now ({self.now})")
         heap = self._heap
         pop = heapq.heappop
         paced = self.paced
+        ask = 1
         while True:
-            if stop is not None and stop():
+            if until_request and self._requested:
+                self._requested = False
                 return True
+            ask -= 1
+            if stop is not None and ask == 0:
+                ask = stop_every
+                if stop():
+                    return True
             while heap and heap[0][3].cancelled:   # peek(), inlined: this loop is the hot path
                 pop(heap)
             if not heap or (until is not None and heap[0][0] > until):

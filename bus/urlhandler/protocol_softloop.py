@@ -76,6 +76,9 @@ from bus.uart import byte_time_ns, received_bytes
 SCHEME = "softloop"
 ENTRY_POINT_GROUP = "softloop.rigs"
 ENTRY_POINT_NAME = "builtin"
+#: events between two asks of a read's stop condition (`_read`): a few hundred microseconds of wall
+#: time, well inside the GIL's 5 ms switch interval, at a cost a read never notices
+STOP_EVERY = 256
 
 RigBuilder = Callable[[str, "dict[str, str]", "int | None", Simulator], Any]
 
@@ -151,6 +154,7 @@ class Serial(SerialBase):
         self._inbox: deque[bytes] = deque()
         self._lock = threading.RLock()
         self._cancel_read = False
+        self._want: int | None = None     # bytes the running read waits for (`_from_device` stops it)
         self._applied_dtr = False
         super().__init__(*args, **kwargs)
 
@@ -230,6 +234,8 @@ class Serial(SerialBase):
         if data:
             self._rx += data
             self._last_rx_ns = self._sim.now
+            if self._want is not None and len(self._rx) >= self._want:
+                self._sim.request_stop()        # the read waiting for these has them
 
     def _garble(self, data: bytes, to_device: bool) -> bytes:
         line = device_line_baud(self._device)
@@ -274,14 +280,21 @@ class Serial(SerialBase):
                     f"{self._port}: read() with timeout=None cannot return: {len(rx)} of {size} "
                     "bytes have arrived and nothing is scheduled in the rig (the board waits for "
                     "input); set a timeout or write first")
-            # enough bytes, or with an inter-byte timeout any new byte (rx only grows meanwhile)
-            want = size if ibt is None else min(size, len(rx) + 1)
-            inbox = self._inbox
+            # enough bytes, or with an inter-byte timeout any new byte: `_from_device` asks the run
+            # to stop once rx holds them, as do a write from another thread and `cancel_read` (a
+            # request left over from before this read only makes one more turn of this loop).
+            # `stop` says the same, asked every STOP_EVERY events only: compiled, the run holds the
+            # GIL throughout, and this Python call is where it lets the other thread in
+            self._want = size if ibt is None else min(size, len(rx) + 1)
+            want, inbox = self._want, self._inbox
 
             def stop() -> bool:
                 return len(rx) >= want or bool(inbox) or self._cancel_read or not self.is_open
 
-            sim.run(until=limit, stop=stop)
+            try:
+                sim.run(until=limit, stop=stop, until_request=True, stop_every=STOP_EVERY)
+            finally:
+                self._want = None
             self._drain_inbox()
         data = bytes(rx[:size])
         del rx[:size]
@@ -323,6 +336,8 @@ class Serial(SerialBase):
 
     def cancel_read(self) -> None:
         self._cancel_read = True
+        if self._sim is not None:
+            self._sim.request_stop()
 
     def cancel_write(self) -> None:
         pass                              # writes never block
@@ -340,6 +355,7 @@ class Serial(SerialBase):
                 self._lock.release()
         else:
             self._inbox.append(data)      # another thread is running the rig: it picks this up
+            self._sim.request_stop()
         return len(data)
 
     def flush(self) -> None:

@@ -82,6 +82,42 @@ def test_stop_predicate_ends_the_run_between_events():
     assert seen == [1, 2, 3, 4, 5]
 
 
+def test_stop_every_asks_the_predicate_before_the_first_and_every_nth_event():
+    sim = Simulator()
+    seen, asked = [], []
+    for t in range(1, 11):
+        sim.call_at(t, seen.append, t)
+
+    def stop():
+        asked.append(len(seen))
+        return len(seen) >= 5
+
+    assert sim.run(stop=stop, stop_every=4) is True
+    assert asked == [0, 4, 8] and seen == list(range(1, 9))   # true since 5, seen at the 8th
+
+
+def test_a_request_ends_only_the_run_that_waits_for_it():
+    sim = Simulator()
+    seen = []
+
+    def nested():
+        # a run inside an event (the Uno catching up) neither sees nor clears the request
+        sim.request_stop()
+        assert sim.run(until=sim.now + 5) is False
+        seen.append("nested")
+
+    sim.call_at(10, nested)
+    sim.call_at(20, seen.append, 20)
+    assert sim.run(until=100, until_request=True) is True
+    assert seen == ["nested"] and sim.now == 15        # where the nested run left the clock
+    assert sim.run(until=100, until_request=True) is False    # the request was cleared
+    assert seen == ["nested", 20] and sim.now == 100
+    sim.request_stop()                                         # one made before a run ends it at once
+    sim.call_at(150, seen.append, 150)
+    assert sim.run(until=200) is False and seen[-1] == 150     # ... but only a run that asks for it
+    assert sim.run(until=300, until_request=True) is True and sim.now == 200
+
+
 def test_exceptions_propagate_out_of_run():
     sim = Simulator()
 
