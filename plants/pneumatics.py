@@ -318,6 +318,32 @@ def open_tube_flow_anr_l_min(channel: ChannelParams, supply_gauge_pa: float | No
 
 
 # ------------------------------------------------------------------------------------- the plant
+class _ChannelConsts:
+    """One channel's constants for the integrator. A class, not a tuple: compiled, its fields are
+    plain doubles, where a tuple's items are boxed floats to unbox at every substep."""
+
+    __slots__ = ("k_in", "b_in", "ib_in", "phil_in", "k_out", "b_out", "ib_out", "phil_out",
+                 "r_in", "f_in", "r_out", "f_out", "cm", "tkl", "tkt")
+
+    def __init__(self, ch: ChannelParams, kscale: float, cm: float, gas: Gas):
+        self.k_in: float = ch.inflate.sonic_conductance_m3_s_pa * kscale  # sonic conductance, mass
+        self.b_in: float = ch.inflate.critical_ratio
+        self.ib_in: float = 1.0 / (1.0 - ch.inflate.critical_ratio)
+        self.phil_in: float = _laminar_factor(ch.inflate.critical_ratio)
+        self.k_out: float = ch.release.sonic_conductance_m3_s_pa * kscale
+        self.b_out: float = ch.release.critical_ratio
+        self.ib_out: float = 1.0 / (1.0 - ch.release.critical_ratio)
+        self.phil_out: float = _laminar_factor(ch.release.critical_ratio)
+        self.r_in: float = _ramp_rate(ch.inflate.open_time_s)     # opening rate (1/s)
+        self.f_in: float = _ramp_rate(ch.inflate.close_time_s)    # closing rate
+        self.r_out: float = _ramp_rate(ch.release.open_time_s)
+        self.f_out: float = _ramp_rate(ch.release.close_time_s)
+        self.cm: float = cm                                       # manifold capacity (kg/Pa)
+        tkl, tkt = _tube_consts(ch.tube_length_m, ch.tube_bore_m, gas)
+        self.tkl: float = tkl
+        self.tkt: float = tkt
+
+
 class PneumaticPlant:
     """Regulator channels, tubes and chambers, advanced in virtual time by ``step``."""
 
@@ -355,21 +381,7 @@ class PneumaticPlant:
         self._on_in = [False] * n  # coil states
         self._on_out = [False] * n
         self._cm = [(ch.manifold_volume_m3 + 0.5 * ch.tube_volume_m3) / (self._R * self._T) for ch in self.channels]
-        # per-channel constants for the integrator:
-        # (K_in, b_in, 1/(1-b_in), laminar factor, K_out, b_out, 1/(1-b_out), laminar factor,
-        #  opening rate in, closing rate in, opening rate out, closing rate out, C_manifold, tube kl, tube kt)
-        self._cc = []
-        for k_ch, ch in enumerate(self.channels):
-            tkl, tkt = _tube_consts(ch.tube_length_m, ch.tube_bore_m, g)
-            self._cc.append(
-                (ch.inflate.sonic_conductance_m3_s_pa * self._kscale, ch.inflate.critical_ratio,
-                 1.0 / (1.0 - ch.inflate.critical_ratio), _laminar_factor(ch.inflate.critical_ratio),
-                 ch.release.sonic_conductance_m3_s_pa * self._kscale, ch.release.critical_ratio,
-                 1.0 / (1.0 - ch.release.critical_ratio), _laminar_factor(ch.release.critical_ratio),
-                 _ramp_rate(ch.inflate.open_time_s), _ramp_rate(ch.inflate.close_time_s),
-                 _ramp_rate(ch.release.open_time_s), _ramp_rate(ch.release.close_time_s),
-                 self._cm[k_ch], tkl, tkt)
-            )
+        self._cc = [_ChannelConsts(ch, self._kscale, self._cm[k], g) for k, ch in enumerate(self.channels)]
         self._tc = [_tube_consts(ch.tube_length_m, ch.tube_bore_m, g) for ch in self.channels]
         self._supplied = [0.0] * n  # cumulative mass through each inflate valve (kg)
         self._vented = [0.0] * n  # cumulative mass through each release valve (kg)
@@ -463,15 +475,15 @@ class PneumaticPlant:
         ps = self._ps[channel]
         patm = self._patm
         cc = self._cc[channel]
-        kin = cc[0] * self._s_in[channel]
-        kout = cc[4] * self._s_out[channel]
+        kin = cc.k_in * self._s_in[channel]
+        kout = cc.k_out * self._s_out[channel]
         qin = 0.0
         if kin > 0.0:
-            b = cc[1]
+            b = cc.b_in
             qin = _orifice(kin, b, ps, pm)[0] if ps >= pm else -_orifice(kin, b, pm, ps)[0]
         qout = 0.0
         if kout > 0.0:
-            b = cc[5]
+            b = cc.b_out
             qout = _orifice(kout, b, pm, patm)[0] if pm >= patm else -_orifice(kout, b, patm, pm)[0]
         return qin, qout
 
@@ -811,8 +823,10 @@ class PneumaticPlant:
                     lin: list[tuple[int, float, float, float, float, float, float, float, float]] = []
                 for i in feeds:
                     pmi = pm_l[i]
-                    (kin, b_in, ib_in, phil_in, kout, b_out, ib_out, phil_out,
-                     r_in, f_in, r_out, f_out, cm, tkl, tkt) = cc_l[i]
+                    c = cc_l[i]
+                    kin, b_in, ib_in, phil_in = c.k_in, c.b_in, c.ib_in, c.phil_in
+                    kout, b_out, ib_out, phil_out = c.k_out, c.b_out, c.ib_out, c.phil_out
+                    r_in, f_in, r_out, f_out, cm, tkl, tkt = c.r_in, c.f_in, c.r_out, c.f_out, c.cm, c.tkl, c.tkt
                     f = 0.0  # net mass flow into the manifold
                     a = 0.0  # its derivative with respect to the manifold pressure
                     qin = qout = 0.0
