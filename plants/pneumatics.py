@@ -318,12 +318,14 @@ def open_tube_flow_anr_l_min(channel: ChannelParams, supply_gauge_pa: float | No
 
 
 # ------------------------------------------------------------------------------------- the plant
-class _ChannelConsts:
-    """One channel's constants for the integrator. A class, not a tuple: compiled, its fields are
-    plain doubles, where a tuple's items are boxed floats to unbox at every substep."""
+class _Channel:
+    """One channel's constants and state for the integrator. A class, not tuples and lists of
+    floats: compiled, its fields are plain doubles, where list and tuple items are boxed floats
+    to unbox (and box again) at every substep."""
 
     __slots__ = ("k_in", "b_in", "ib_in", "phil_in", "k_out", "b_out", "ib_out", "phil_out",
-                 "r_in", "f_in", "r_out", "f_out", "cm", "tkl", "tkt")
+                 "r_in", "f_in", "r_out", "f_out", "cm", "tkl", "tkt",
+                 "ps", "pm", "s_in", "s_out", "on_in", "on_out", "supplied", "vented")
 
     def __init__(self, ch: ChannelParams, kscale: float, cm: float, gas: Gas):
         self.k_in: float = ch.inflate.sonic_conductance_m3_s_pa * kscale  # sonic conductance, mass
@@ -342,6 +344,14 @@ class _ChannelConsts:
         tkl, tkt = _tube_consts(ch.tube_length_m, ch.tube_bore_m, gas)
         self.tkl: float = tkl
         self.tkt: float = tkt
+        self.ps: float = gas.p_atm_pa + ch.supply_gauge_pa        # supply, absolute (Pa)
+        self.pm: float = gas.p_atm_pa                             # manifold, absolute (Pa)
+        self.s_in: float = 0.0                                    # valve openings 0..1
+        self.s_out: float = 0.0
+        self.on_in: bool = False                                  # coil states
+        self.on_out: bool = False
+        self.supplied: float = 0.0    # cumulative mass through the inflate valve (kg)
+        self.vented: float = 0.0      # cumulative mass through the release valve (kg)
 
 
 class PneumaticPlant:
@@ -374,17 +384,9 @@ class PneumaticPlant:
         self.time_s = 0.0
 
         n = len(self.channels)
-        self._ps = [g.p_atm_pa + ch.supply_gauge_pa for ch in self.channels]
-        self._pm = [g.p_atm_pa] * n  # manifold absolute pressure (Pa)
-        self._s_in = [0.0] * n  # valve openings 0..1
-        self._s_out = [0.0] * n
-        self._on_in = [False] * n  # coil states
-        self._on_out = [False] * n
         self._cm = [(ch.manifold_volume_m3 + 0.5 * ch.tube_volume_m3) / (self._R * self._T) for ch in self.channels]
-        self._cc = [_ChannelConsts(ch, self._kscale, self._cm[k], g) for k, ch in enumerate(self.channels)]
+        self._ch = [_Channel(ch, self._kscale, self._cm[k], g) for k, ch in enumerate(self.channels)]
         self._tc = [_tube_consts(ch.tube_length_m, ch.tube_bore_m, g) for ch in self.channels]
-        self._supplied = [0.0] * n  # cumulative mass through each inflate valve (kg)
-        self._vented = [0.0] * n  # cumulative mass through each release valve (kg)
 
         nc = len(self.chambers)
         self._feeds = [tuple(i for i in range(n) if self.connections[i] == k) for k in range(nc)]
@@ -424,23 +426,23 @@ class PneumaticPlant:
         """Set the two valve coils of a channel; the openings follow with the switching times."""
         inflate_on = bool(inflate_on)
         release_on = bool(release_on)
-        if inflate_on != self._on_in[channel] or release_on != self._on_out[channel]:
-            self._on_in[channel] = inflate_on
-            self._on_out[channel] = release_on
+        if inflate_on != self._ch[channel].on_in or release_on != self._ch[channel].on_out:
+            self._ch[channel].on_in = inflate_on
+            self._ch[channel].on_out = release_on
             self._quiet = False
             self._frozen[self.connections[channel]] = False
             self._moving = True
 
     def set_supply_pa(self, channel: int, gauge_pa: float) -> None:
         """Change a channel's supply gauge pressure."""
-        self._ps[channel] = self._patm + float(gauge_pa)
+        self._ch[channel].ps = self._patm + float(gauge_pa)
         self._quiet = False
         self._frozen[self.connections[channel]] = False
 
     # ---------------------------------------------------------------------------- outputs
     def port_pressure_pa(self, channel: int) -> float:
         """Gauge pressure at the regulator's sensor (the manifold)."""
-        return self._pm[channel] - self._patm
+        return self._ch[channel].pm - self._patm
 
     def chamber_pressure_pa(self, chamber: int) -> float:
         """Gauge pressure in a chamber."""
@@ -457,26 +459,26 @@ class PneumaticPlant:
         return self._volume(chamber)
 
     def manifold_mass_kg(self, channel: int) -> float:
-        return self._cm[channel] * self._pm[channel]
+        return self._cm[channel] * self._ch[channel].pm
 
     def total_mass_kg(self) -> float:
         """All gas in the network (chambers, manifolds and tubes)."""
         # float sums start at 0.0: compiled (softloop_native.py), sum() keeps its start's type
-        return sum(self._mc, 0.0) + sum((self._cm[i] * self._pm[i] for i in range(len(self.channels))), 0.0)
+        return sum(self._mc, 0.0) + sum((self._cm[i] * self._ch[i].pm for i in range(len(self.channels))), 0.0)
 
     def valve_opening(self, channel: int) -> tuple[float, float]:
         """Openings (0..1) of the (inflate, release) valves."""
-        return self._s_in[channel], self._s_out[channel]
+        return self._ch[channel].s_in, self._ch[channel].s_out
 
     def valve_flow_kg_s(self, channel: int) -> tuple[float, float]:
         """Present mass flows (kg/s) through the (inflate, release) valves, positive supply -> port and
         port -> atmosphere."""
-        pm = self._pm[channel]
-        ps = self._ps[channel]
+        pm = self._ch[channel].pm
+        ps = self._ch[channel].ps
         patm = self._patm
-        cc = self._cc[channel]
-        kin = cc.k_in * self._s_in[channel]
-        kout = cc.k_out * self._s_out[channel]
+        cc = self._ch[channel]
+        kin = cc.k_in * cc.s_in
+        kout = cc.k_out * cc.s_out
         qin = 0.0
         if kin > 0.0:
             b = cc.b_in
@@ -489,15 +491,15 @@ class PneumaticPlant:
 
     def tube_flow_kg_s(self, channel: int) -> float:
         """Present mass flow (kg/s) from the manifold into the chamber."""
-        return _tube(self._tc[channel], self._pm[channel], self._pc[self.connections[channel]])[0]
+        return _tube(self._tc[channel], self._ch[channel].pm, self._pc[self.connections[channel]])[0]
 
     def supplied_mass_kg(self, channel: int) -> float:
         """Cumulative mass that came in through a channel's inflate valve."""
-        return self._supplied[channel]
+        return self._ch[channel].supplied
 
     def vented_mass_kg(self, channel: int) -> float:
         """Cumulative mass that left through a channel's release valve."""
-        return self._vented[channel]
+        return self._ch[channel].vented
 
     def leaked_mass_kg(self, chamber: int) -> float:
         """Cumulative mass that left a chamber through its leak orifice."""
@@ -587,14 +589,14 @@ class PneumaticPlant:
 
     def _ramping(self, channels: tuple[int, ...]) -> bool:
         for i in channels:
-            if self._s_in[i] != (1.0 if self._on_in[i] else 0.0):
+            if self._ch[i].s_in != (1.0 if self._ch[i].on_in else 0.0):
                 return True
-            if self._s_out[i] != (1.0 if self._on_out[i] else 0.0):
+            if self._ch[i].s_out != (1.0 if self._ch[i].on_out else 0.0):
                 return True
         return False
 
     def _valve_open(self, i: int) -> bool:
-        return self._s_in[i] > 0.0 or self._s_out[i] > 0.0
+        return self._ch[i].s_in > 0.0 or self._ch[i].s_out > 0.0
 
     def _chamber_rate(self, k: int) -> float:
         """Largest |dp/dt| (Pa/s) in chamber k and its manifolds, evaluated explicitly from the
@@ -610,7 +612,7 @@ class PneumaticPlant:
         phi = 0.0
         for i in feeds:
             qin, qout = self.valve_flow_kg_s(i)
-            qt = _tube(self._tc[i], self._pm[i], p)[0]
+            qt = _tube(self._tc[i], self._ch[i].pm, p)[0]
             worst = max(worst, abs(qin - qout - qt) / self._cm[i])
             phi += g * R * (T if qt > 0 else t) * qt
         kl = self._kleak[k]
@@ -667,7 +669,7 @@ class PneumaticPlant:
         ch = self.chambers[k]
         p = self._pc[k]
         if not any(self._valve_open(i) for i in feeds):
-            mass = self._mc[k] + sum((self._cm[i] * self._pm[i] for i in feeds), 0.0)
+            mass = self._mc[k] + sum((self._cm[i] * self._ch[i].pm for i in feeds), 0.0)
             cm = sum((self._cm[i] for i in feeds), 0.0)
             vt = self._vt[k]
             for _ in range(60):  # Newton on p (V(p) + vt) / (R T) + cm p = mass
@@ -683,7 +685,7 @@ class PneumaticPlant:
         self._pc[k] = p
         self._mc[k] = p * self._volume(k) / (R * T)
         for i in feeds:
-            self._pm[i] = p
+            self._ch[i].pm = p
         ch._set_state(p - patm, self._len[k])
         self._update_heat_conductances()
 
@@ -743,16 +745,8 @@ class PneumaticPlant:
         gm1 = g - 1.0
         rt = R * T
         patm = self._patm
-        pm_l = self._pm
-        ps_l = self._ps
-        s_in = self._s_in
-        s_out = self._s_out
-        on_in = self._on_in
-        on_out = self._on_out
-        supplied = self._supplied
-        vented = self._vented
+        ch_l = self._ch
         leaked = self._leaked
-        cc_l = self._cc
         pc_l = self._pc
         mc_l = self._mc
         len_l = self._len
@@ -820,10 +814,10 @@ class PneumaticPlant:
                 qsum = 0.0  # explicit net mass flow into the chamber
                 if not single:
                     # (feed, alpha, beta, qt, gp, qin, ain, qout, aout) of each manifold
-                    lin: list[tuple[int, float, float, float, float, float, float, float, float]] = []
+                    lin: list[tuple[_Channel, float, float, float, float, float, float, float, float]] = []
                 for i in feeds:
-                    pmi = pm_l[i]
-                    c = cc_l[i]
+                    c = ch_l[i]
+                    pmi = c.pm
                     kin, b_in, ib_in, phil_in = c.k_in, c.b_in, c.ib_in, c.phil_in
                     kout, b_out, ib_out, phil_out = c.k_out, c.b_out, c.ib_out, c.phil_out
                     r_in, f_in, r_out, f_out, cm, tkl, tkt = c.r_in, c.f_in, c.r_out, c.f_out, c.cm, c.tkl, c.tkt
@@ -831,10 +825,10 @@ class PneumaticPlant:
                     a = 0.0  # its derivative with respect to the manifold pressure
                     qin = qout = 0.0
                     # ---- inflate valve: opening averaged over the substep (linear ramp)
-                    s0 = s_in[i]
-                    if on_in[i]:
+                    s0 = c.s_in
+                    if c.on_in:
                         # an open valve across which the pressures have equalised is quiet
-                        if s0 < 1.0 or abs(ps_l[i] - pmi) > OPEN_VALVE_QUIET_DP_PA:
+                        if s0 < 1.0 or abs(c.ps - pmi) > OPEN_VALVE_QUIET_DP_PA:
                             mv = True
                         if s0 < 1.0:
                             t_full = (1.0 - s0) / r_in
@@ -844,7 +838,7 @@ class PneumaticPlant:
                             else:
                                 s1 = 1.0
                                 sa = (0.5 * (s0 + 1.0) * t_full + (h - t_full)) / h
-                            s_in[i] = s1
+                            c.s_in = s1
                         else:
                             sa = 1.0
                     elif s0 > 0.0:
@@ -856,12 +850,12 @@ class PneumaticPlant:
                         else:
                             s1 = 0.0
                             sa = 0.5 * s0 * t_zero / h
-                        s_in[i] = s1
+                        c.s_in = s1
                     else:
                         sa = 0.0
                     if sa > 0.0:
                         kk = kin * sa
-                        pu = ps_l[i]
+                        pu = c.ps
                         if pu >= pmi:  # forward: supply -> manifold
                             r = pmi / pu
                             if r <= b_in:
@@ -883,8 +877,8 @@ class PneumaticPlant:
                         qin = q
                     ain = a
                     # ---- release valve
-                    s0 = s_out[i]
-                    if on_out[i]:
+                    s0 = c.s_out
+                    if c.on_out:
                         if s0 < 1.0 or abs(pmi - patm) > OPEN_VALVE_QUIET_DP_PA:
                             mv = True
                         if s0 < 1.0:
@@ -895,7 +889,7 @@ class PneumaticPlant:
                             else:
                                 s1 = 1.0
                                 sa = (0.5 * (s0 + 1.0) * t_full + (h - t_full)) / h
-                            s_out[i] = s1
+                            c.s_out = s1
                         else:
                             sa = 1.0
                     elif s0 > 0.0:
@@ -907,7 +901,7 @@ class PneumaticPlant:
                         else:
                             s1 = 0.0
                             sa = 0.5 * s0 * t_zero / h
-                        s_out[i] = s1
+                        c.s_out = s1
                     else:
                         sa = 0.0
                     if sa > 0.0:
@@ -968,7 +962,7 @@ class PneumaticPlant:
                     sjb += wg * beta
                     qsum += qt
                     if not single:
-                        lin.append((i, alpha, beta, qt, gp, qin, ain, qout, aout))
+                        lin.append((c, alpha, beta, qt, gp, qin, ain, qout, aout))
                 # ---- leak orifice to atmosphere
                 ql = 0.0
                 dql = 0.0
@@ -1015,21 +1009,21 @@ class PneumaticPlant:
                 leaked[k] = leaked[k] + h * (ql + dql * dpc)
                 if single:
                     dpm = alpha + beta * dpc
-                    pm_l[i] = pm_l[i] + dpm
+                    c.pm += dpm
                     dm += qt + gp * (dpm - dpc)
-                    supplied[i] = supplied[i] + h * (qin + ain * dpm)
-                    vented[i] = vented[i] + h * (qout - aout * dpm)
+                    c.supplied += h * (qin + ain * dpm)
+                    c.vented += h * (qout - aout * dpm)
                     if dpm < 0.0:
                         dpm = -dpm
                     if dpm > rk:
                         rk = dpm
                 else:
-                    for i, al, be, q, gg, q_in, a_in, q_out, a_out in lin:
+                    for cf, al, be, q, gg, q_in, a_in, q_out, a_out in lin:
                         dpm = al + be * dpc
-                        pm_l[i] = pm_l[i] + dpm
+                        cf.pm += dpm
                         dm += q + gg * (dpm - dpc)
-                        supplied[i] = supplied[i] + h * (q_in + a_in * dpm)
-                        vented[i] = vented[i] + h * (q_out - a_out * dpm)
+                        cf.supplied += h * (q_in + a_in * dpm)
+                        cf.vented += h * (q_out - a_out * dpm)
                         if dpm < 0.0:
                             dpm = -dpm
                         if dpm > rk:

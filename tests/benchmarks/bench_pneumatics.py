@@ -65,8 +65,9 @@ def measure(seconds: float) -> dict:
         return wrapper
 
     def command(self, channel, inflate_on, release_on):
-        if bool(inflate_on) != self._on_in[channel] or bool(release_on) != self._on_out[channel]:
-            fp.update(repr((self.time_s, channel, bool(inflate_on), bool(release_on), self._pm[channel],
+        c = self._ch[channel]
+        if bool(inflate_on) != c.on_in or bool(release_on) != c.on_out:
+            fp.update(repr((self.time_s, channel, bool(inflate_on), bool(release_on), c.pm,
                             self._pc[self.connections[channel]])).encode())
             if on[0]:
                 n["switches"] += 1
@@ -113,7 +114,7 @@ def measure(seconds: float) -> dict:
         Plant.command, bench.track = saved_command, saved_track
     for link in links:
         p = link.plant
-        fp.update(repr((p._pm, p._pc, p._mc, p._len, p.time_s)).encode())
+        fp.update(repr(([c.pm for c in p._ch], p._pc, p._mc, p._len, p.time_s)).encode())
     return {"virtual_s": v, **wall, **n, "fingerprint": fp.hexdigest()[:16]}
 
 
