@@ -22,7 +22,9 @@ Each figure but the gain search is the fastest of `RUNS` (3) runs, every run pri
 --quick): the machine's speed moves by up to a factor of two within minutes, and the fastest run is
 the one it slowed least.
 
-The first line says which build ran: the compiled modules (setup.py, `softloop_native.py`) or the
+Every figure but the gain search runs pinned to one CPU (`one_core`, where the OS allows it), and
+every figure with one BLAS thread (set at the top of this module): "on one core" in the issues'
+sense. The first line says which build ran: the compiled modules (setup.py, `softloop_native.py`) or the
 Python sources (`SOFTLOOP_PURE=1 python -m tests.benchmarks.run` measures the latter on a compiled
 install).
 """
@@ -30,13 +32,21 @@ install).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import softloop_native
-from bus.i2c import I2CBus
+# "On one core" means one: numpy's and scipy's OpenBLAS each start worker threads that spin on the
+# other core around the plants' small products (perf stat on the skin run: 1.10 CPUs busy, 1.00
+# with one BLAS thread, the same wall time). Set before numpy loads; a value already set is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import softloop_native  # noqa: E402  (after the thread settings above, as is everything below)
+from bus.i2c import I2CBus  # noqa: E402
 from firmware_sim.pic_regulator import PicRegulator
 from host import protocols
 from host.firmata import Firmata
@@ -170,6 +180,22 @@ def _runs(results: list, digits: int) -> str:
     return f" (the fastest of {len(results)} runs: {', '.join(f'{r[-1]:.{digits}f}' for r in results)})"
 
 
+@contextlib.contextmanager
+def one_core():
+    """Run the enclosed figures on one CPU (the lowest this process may use), then give the others
+    back (the gain search runs its workers on both)."""
+    if not hasattr(os, "sched_setaffinity"):
+        yield None
+        return
+    allowed = os.sched_getaffinity(0)
+    cpu = min(allowed)
+    os.sched_setaffinity(0, {cpu})
+    try:
+        yield cpu
+    finally:
+        os.sched_setaffinity(0, allowed)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter protocol and fewer sizes, one run each")
@@ -177,33 +203,42 @@ def main(argv: list[str] | None = None) -> int:
     runs = 1 if args.quick else RUNS
     hold, ramp = (1.0, 9.0) if args.quick else (5.0, 45.0)
     print("build: " + ("compiled (mypyc)" if softloop_native.compiled() else "Python sources"))
-    got = [profile_rtf(hold, ramp) for _ in range(runs)]
-    v, w, rtf = max(got, key=lambda r: r[-1])
-    print(f"Fig. D.6 on regulator-bench (asm-2018): {v:.1f} s virtual in {w:.2f} s wall -> "
-          f"real-time factor {rtf:.0f}{_runs(got, 0)}")
-    sizes = (1, 8) if args.quick else (1, 8, 32, 127)
-    print("regulators holding | real-time factor | wall s per virtual s" + (f" (the fastest of {runs} runs)" if runs > 1 else ""))
-    with tempfile.TemporaryDirectory() as d:
-        for n in sizes:
-            rtf_n, cost = max((scaling_rtf(n, Path(d), 5.0 if args.quick else 30.0) for _ in range(runs)),
-                              key=lambda r: r[0])
-            print(f"{n:18d} | {rtf_n:16.0f} | {cost:.4f}")
-    rates = [i2c_throughput(20_000 if args.quick else 100_000) for _ in range(runs)]
-    print(f"virtual I2C: {max(rates):,.0f} pressure-read transactions per wall second"
-          + ("" if runs < 2 else f" (the fastest of {runs} runs: {', '.join(f'{r / 1e6:.2f}' for r in rates)} million)"))
-    got = [beam_pid_rtf(30.0 if args.quick else 120.0) for _ in range(runs)]
-    v, w, rtf = max(got, key=lambda r: r[-1])
-    print(f"sma-prismatic under the 10 Hz PID: {v:.1f} s virtual in {w:.2f} s wall -> "
-          f"real-time factor {rtf:.0f}{_runs(got, 0)}")
+    with one_core() as cpu:
+        print(f"one core: CPU {cpu}" if cpu is not None else "one core: not pinned (no sched_setaffinity)",
+              f"for every figure but the gain search; BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}")
+        single_core_figures(args.quick, runs, hold, ramp)
     if not args.quick:
         wall, n = gain_search_wall_s(jobs=2)
         print(f"gain search (sect. 4.8, {n} gain sets x 10 signals, 2 workers): {wall:.0f} s wall "
               f"({wall / 60:.1f} min)")
-    got = skin_spiral_rtf(10.0 if args.quick else 60.0, runs=runs)
+    with one_core():
+        got = skin_spiral_rtf(10.0 if args.quick else 60.0, runs=runs)
     v, w, rtf = max(got, key=lambda r: r[-1])
     print(f"skin-2seg tracking the spiral (combined control, 8 regulators, 12 boards): {v:.1f} s virtual "
           f"in {w:.2f} s wall -> real-time factor {rtf:.1f}{_runs(got, 1)}")
     return 0
+
+
+def single_core_figures(quick: bool, runs: int, hold: float, ramp: float) -> None:
+    """Figures 1-4 (module docstring)."""
+    got = [profile_rtf(hold, ramp) for _ in range(runs)]
+    v, w, rtf = max(got, key=lambda r: r[-1])
+    print(f"Fig. D.6 on regulator-bench (asm-2018): {v:.1f} s virtual in {w:.2f} s wall -> "
+          f"real-time factor {rtf:.0f}{_runs(got, 0)}")
+    sizes = (1, 8) if quick else (1, 8, 32, 127)
+    print("regulators holding | real-time factor | wall s per virtual s" + (f" (the fastest of {runs} runs)" if runs > 1 else ""))
+    with tempfile.TemporaryDirectory() as d:
+        for n in sizes:
+            rtf_n, cost = max((scaling_rtf(n, Path(d), 5.0 if quick else 30.0) for _ in range(runs)),
+                              key=lambda r: r[0])
+            print(f"{n:18d} | {rtf_n:16.0f} | {cost:.4f}")
+    rates = [i2c_throughput(20_000 if quick else 100_000) for _ in range(runs)]
+    print(f"virtual I2C: {max(rates):,.0f} pressure-read transactions per wall second"
+          + ("" if runs < 2 else f" (the fastest of {runs} runs: {', '.join(f'{r / 1e6:.2f}' for r in rates)} million)"))
+    got = [beam_pid_rtf(30.0 if quick else 120.0) for _ in range(runs)]
+    v, w, rtf = max(got, key=lambda r: r[-1])
+    print(f"sma-prismatic under the 10 Hz PID: {v:.1f} s virtual in {w:.2f} s wall -> "
+          f"real-time factor {rtf:.0f}{_runs(got, 0)}")
 
 
 if __name__ == "__main__":
