@@ -72,7 +72,7 @@ class SkinLink:
         self._event: Event | None = None
         self._held_sensors: dict[int, float] = {}     # sensor index -> fixture length (m)
         self._held_actuators: dict[int, float] = {}   # actuator index -> fixture length (m)
-        self._impose(robot.actuator_lengths_m())
+        self._impose(robot.actuator_lengths_m().tolist())
 
     def start(self) -> None:
         if self._event is None:
@@ -93,7 +93,7 @@ class SkinLink:
         self.robot.step((t_ns - self.t) / S)
         self.t = t_ns
         self.ticks += 1
-        self._impose(self.robot.actuator_lengths_m())
+        self._impose(self.robot.actuator_lengths_m().tolist())
         near = self.robot.buckling(BUCKLING_CLEAR_FRACTION)
         if near or self._buckled:
             self._watch_buckling(near)
@@ -113,8 +113,9 @@ class SkinLink:
                 self._buckled.add(i)
         self._buckled &= {i for i, _, _ in near}
 
-    def _impose(self, lengths: Sequence[float]) -> None:
-        """Each chamber takes its actuator's length; the network of a chamber that moved plans anew."""
+    def _impose(self, lengths: list[float]) -> None:
+        """Each chamber takes its actuator's length; the network of a chamber that moved plans anew.
+        (Python floats: numpy scalars would make each comparison a numpy operation.)"""
         for i, (chamber, length) in enumerate(zip(self.chambers, lengths)):
             if i in self._held_actuators:
                 continue
@@ -152,7 +153,7 @@ class SkinLink:
     def release_actuators(self) -> None:
         self._held_actuators.clear()
         self.advance_to(self.sim.now)
-        self._impose(self.robot.actuator_lengths_m())
+        self._impose(self.robot.actuator_lengths_m().tolist())
 
     def actuator_force_n(self, actuator: int) -> float:
         """What a load cell on a held actuator reads: its force at the chamber's pressure and the
