@@ -25,7 +25,6 @@ Two modes:
 from __future__ import annotations
 
 import heapq
-import itertools
 import threading
 import time
 from collections import deque
@@ -49,15 +48,28 @@ def ns(t_s: float) -> int:
 
 
 class Event:
-    """A scheduled callback. Cancelling leaves it in the heap but makes it a no-op."""
+    """A scheduled callback. Cancelling leaves it in the heap but makes it a no-op.
 
-    __slots__ = ("time", "callback", "args", "cancelled")
+    Events are the heap's items themselves, in (time, priority, order scheduled) order: compiled,
+    `__lt__` compares three machine integers, where tuples as items cost an allocation per event
+    and two generic comparisons per step of the heap."""
 
-    def __init__(self, time_ns: int, callback: Callable[..., Any], args: tuple):
+    __slots__ = ("time", "priority", "seq", "callback", "args", "cancelled")
+
+    def __init__(self, time_ns: int, priority: int, seq: int, callback: Callable[..., Any], args: tuple):
         self.time = time_ns
+        self.priority = priority
+        self.seq = seq
         self.callback = callback
         self.args = args
         self.cancelled = False
+
+    def __lt__(self, other: "Event") -> bool:
+        if self.time != other.time:
+            return self.time < other.time
+        if self.priority != other.priority:
+            return self.priority < other.priority
+        return self.seq < other.seq
 
     def cancel(self) -> None:
         self.cancelled = True
@@ -103,16 +115,17 @@ class Simulator:
 
     def __init__(self) -> None:
         self.now = 0
-        self._heap: list[tuple[int, int, int, Event]] = []
-        self._seq = itertools.count()
+        self._heap: list[Event] = []
+        self._seq = 0
         self._requested = False   # `request_stop()` since the last `run(until_request=True)` saw it
 
     # --- scheduling -------------------------------------------------------------------------
     def call_at(self, time_ns: int, callback: Callable[..., Any], *args: Any, priority: int = 0) -> Event:
         if time_ns < self.now:
             raise ValueError(f"cannot schedule in the past ({time_ns} ns < now {self.now} ns)")
-        ev = Event(time_ns, callback, args)
-        heapq.heappush(self._heap, (time_ns, priority, next(self._seq), ev))
+        self._seq += 1
+        ev = Event(time_ns, priority, self._seq, callback, args)
+        heapq.heappush(self._heap, ev)
         return ev
 
     def call_later(self, delay_ns: int, callback: Callable[..., Any], *args: Any, priority: int = 0) -> Event:
@@ -134,9 +147,9 @@ class Simulator:
     def peek(self) -> int | None:
         """Time of the next live event, or None when nothing is pending."""
         heap = self._heap
-        while heap and heap[0][3].cancelled:
+        while heap and heap[0].cancelled:
             heapq.heappop(heap)
-        return heap[0][0] if heap else None
+        return heap[0].time if heap else None
 
     # --- running ----------------------------------------------------------------------------
     def run(self, until: int | None = None, stop: Callable[[], bool] | None = None,
@@ -165,9 +178,9 @@ class Simulator:
                 ask = stop_every
                 if stop():
                     return True
-            while heap and heap[0][3].cancelled:   # peek(), inlined: this loop is the hot path
+            while heap and heap[0].cancelled:   # peek(), inlined: this loop is the hot path
                 pop(heap)
-            if not heap or (until is not None and heap[0][0] > until):
+            if not heap or (until is not None and heap[0].time > until):
                 if until is None:
                     return False
                 # nothing due before `until`: wait for it (real time), unless posted work
@@ -178,11 +191,11 @@ class Simulator:
                     self.now = until
                 return False
             if paced:
-                if not self._wait_for(heap[0][0]):
+                if not self._wait_for(heap[0].time):
                     continue
-                if heap[0][3].cancelled:        # posted work (while waiting) cancelled it
+                if heap[0].cancelled:        # posted work (while waiting) cancelled it
                     continue
-            ev = pop(heap)[3]
+            ev = pop(heap)
             self.now = ev.time
             ev.callback(*ev.args)
 
