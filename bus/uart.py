@@ -37,6 +37,7 @@ class UartLine:
                  name: str = "uart", on_send: Callable[[], None] | None = None):
         self.sim = sim
         self.name = name
+        self._deliver_cb = self._deliver  # bound once: a method read as a value is a new object each time
         self.sink = sink
         self.on_send = on_send
         #: probe on the wire (a logic analyzer, a trace): `tap(stop_bit_ns, byte)` for every byte
@@ -65,7 +66,7 @@ class UartLine:
         for b in data:
             t += byte_ns
             b &= 0xFF
-            append((t, b, None if sink is None else self.sim.call_at(t, self._deliver)))
+            append((t, b, None if sink is None else self.sim.call_at(t, self._deliver_cb)))
             if tap is not None:
                 tap(t, b)
         self._busy_until = t

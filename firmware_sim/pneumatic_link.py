@@ -52,6 +52,7 @@ class PneumaticLink:
         self._rate = [0.0] * len(self.boards)   # ADRESH counts per ns over the last tick
         self._t_board = [sim.now] * len(self.boards)   # how far each board's loop has run
         self._event: Event | None = None
+        self._tick_cb = self._tick  # bound once: a method read as a value is a new object each time
         self._recent_command = 0
         self.ticks = 0
         for i, b in enumerate(self.boards):
@@ -139,7 +140,7 @@ class PneumaticLink:
         now = self.sim.now
         dt = self._next_tick_ns(now)
         if dt is not None:
-            self._event = self.sim.call_at(now + dt, self._tick)
+            self._event = self.sim.call_at(now + dt, self._tick_cb)
 
     def _next_tick_ns(self, now: int) -> int | None:
         moving = self.plant.active()

@@ -70,13 +70,14 @@ class SkinLink:
         self.t = sim.now
         self.ticks = 0
         self._event: Event | None = None
+        self._tick_cb = self._tick  # bound once: a method read as a value is a new object each time
         self._held_sensors: dict[int, float] = {}     # sensor index -> fixture length (m)
         self._held_actuators: dict[int, float] = {}   # actuator index -> fixture length (m)
         self._impose(robot.actuator_lengths_m().tolist())
 
     def start(self) -> None:
         if self._event is None:
-            self._event = self.sim.call_at(self.sim.now + TICK_NS, self._tick)
+            self._event = self.sim.call_at(self.sim.now + TICK_NS, self._tick_cb)
 
     def _tick(self) -> None:
         self._event = None

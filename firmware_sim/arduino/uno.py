@@ -151,6 +151,7 @@ class UsbSerial:
         self.uno = uno
         self._sinks: list[Callable[[bytes], None]] = []
         self._flush_event: Event | None = None
+        self._flush_cb = self._flush  # bound once: a method read as a value is a new object each time
         self.opened = False
 
     @property
@@ -199,7 +200,7 @@ class UsbSerial:
             if self._flush_event.time <= when:
                 return
             self._flush_event.cancel()
-        self._flush_event = self.uno.sim.call_at(when, self._flush)
+        self._flush_event = self.uno.sim.call_at(when, self._flush_cb)
 
     def _flush(self) -> None:
         self._flush_event = None
@@ -324,6 +325,8 @@ class Uno:
         self.resets = 0
         self._sketch_start = 0
         self._cpu_event: Event | None = None
+        # bound once: a method read as a value is a new object each time
+        self._loop_pass_cb, self._replay_pass_cb = self._loop_pass, self._replay_pass
         self._sleeping = False
         self._reset_pending = False
         self._outputs: list[Event] = []
@@ -489,7 +492,7 @@ class Uno:
         assert self.sketch is not None
         idle = not (first_loop or self._pass_output or self.sketch.spin_exact)
         key = self._idle_key
-        callback = self._loop_pass
+        callback = self._loop_pass_cb
         if key is not None and self.replay_idle:
             if idle:
                 # a real pass on the announced path: remember its timing
@@ -508,7 +511,7 @@ class Uno:
                 shape = self._idle_shapes.get(key)
                 if shape is not None:
                     self._replay = (shape, self._idle_wake_at, key)
-                    callback = self._replay_pass
+                    callback = self._replay_pass_cb
         self._sleep_key = None
         when = None
         now = self.sim.now
@@ -602,7 +605,7 @@ class Uno:
         self._pass_len = self.t - replay
         delay = self._millis_wake = self._millis_hint_delay()
         when = replay + -(-delay // self._pass_len) * self._pass_len
-        self._cpu_event = self.sim.call_at(when, self._loop_pass, priority=CPU_PRIORITY)
+        self._cpu_event = self.sim.call_at(when, self._loop_pass_cb, priority=CPU_PRIORITY)
         self._absorbed_until = read_at
         if self.on_pass is not None:
             self.on_pass(replay, self.t, True, when)
@@ -618,7 +621,7 @@ class Uno:
             if self._cpu_event.time <= when:
                 return
             self._cpu_event.cancel()
-        self._cpu_event = self.sim.call_at(when, self._loop_pass, priority=CPU_PRIORITY)
+        self._cpu_event = self.sim.call_at(when, self._loop_pass_cb, priority=CPU_PRIORITY)
 
     def _wake_time(self, now: int) -> int:
         """When a sleeping CPU's first pass that reads an input changed at `now` starts: the pass
