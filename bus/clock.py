@@ -141,7 +141,8 @@ class Simulator:
         """Make a `run(..., until_request=True)` return True after the event in progress, or the next
         such run at once. For a caller whose wait ends on something an event does (bytes arriving):
         the event says so, instead of the run asking a `stop()` after every event. A bool store, so
-        another thread may call it too."""
+        another thread may call it too; a paced run (`RealtimeSimulator`) waiting for a deadline sees
+        it only when that wait ends (the URL handler, its one user, runs the fast simulator)."""
         self._requested = True
 
     def peek(self) -> int | None:
@@ -165,6 +166,8 @@ class Simulator:
         """
         if until is not None and until < self.now:
             raise ValueError(f"run(until={until}) is before now ({self.now})")
+        if stop_every < 1:
+            raise ValueError(f"stop_every must be >= 1, got {stop_every}")
         heap = self._heap
         pop = heapq.heappop
         paced = self.paced

@@ -121,7 +121,7 @@ class SkinLink:
             if i in self._held_actuators:
                 continue
             if abs(chamber.length_m - length) > LENGTH_EPS_M or chamber.imposed_length_m is None:
-                chamber.set_length_m(float(length))
+                chamber.set_length_m(length)
                 self.pneumatics[i].shape_changed()
 
     # --- what the boards read -----------------------------------------------------------------

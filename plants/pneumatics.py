@@ -327,7 +327,7 @@ class _Channel:
                  "r_in", "f_in", "r_out", "f_out", "cm", "tkl", "tkt",
                  "ps", "pm", "s_in", "s_out", "on_in", "on_out", "supplied", "vented")
 
-    def __init__(self, ch: ChannelParams, kscale: float, cm: float, gas: Gas):
+    def __init__(self, ch: ChannelParams, kscale: float, gas: Gas):
         self.k_in: float = ch.inflate.sonic_conductance_m3_s_pa * kscale  # sonic conductance, mass
         self.b_in: float = ch.inflate.critical_ratio
         self.ib_in: float = 1.0 / (1.0 - ch.inflate.critical_ratio)
@@ -340,7 +340,8 @@ class _Channel:
         self.f_in: float = _ramp_rate(ch.inflate.close_time_s)    # closing rate
         self.r_out: float = _ramp_rate(ch.release.open_time_s)
         self.f_out: float = _ramp_rate(ch.release.close_time_s)
-        self.cm: float = cm                                       # manifold capacity (kg/Pa)
+        # manifold capacity (kg/Pa): the manifold and half the tube, isothermal
+        self.cm: float = (ch.manifold_volume_m3 + 0.5 * ch.tube_volume_m3) / (gas.r_j_kgk * gas.t_amb_k)
         tkl, tkt = _tube_consts(ch.tube_length_m, ch.tube_bore_m, gas)
         self.tkl: float = tkl
         self.tkt: float = tkt
@@ -384,9 +385,7 @@ class PneumaticPlant:
         self.time_s = 0.0
 
         n = len(self.channels)
-        self._cm = [(ch.manifold_volume_m3 + 0.5 * ch.tube_volume_m3) / (self._R * self._T) for ch in self.channels]
-        self._ch = [_Channel(ch, self._kscale, self._cm[k], g) for k, ch in enumerate(self.channels)]
-        self._tc = [_tube_consts(ch.tube_length_m, ch.tube_bore_m, g) for ch in self.channels]
+        self._ch = [_Channel(ch, self._kscale, g) for ch in self.channels]
 
         nc = len(self.chambers)
         self._feeds = [tuple(i for i in range(n) if self.connections[i] == k) for k in range(nc)]
@@ -459,12 +458,12 @@ class PneumaticPlant:
         return self._volume(chamber)
 
     def manifold_mass_kg(self, channel: int) -> float:
-        return self._cm[channel] * self._ch[channel].pm
+        return self._ch[channel].cm * self._ch[channel].pm
 
     def total_mass_kg(self) -> float:
         """All gas in the network (chambers, manifolds and tubes)."""
         # float sums start at 0.0: compiled (softloop_native.py), sum() keeps its start's type
-        return sum(self._mc, 0.0) + sum((self._cm[i] * self._ch[i].pm for i in range(len(self.channels))), 0.0)
+        return sum(self._mc, 0.0) + sum((c.cm * c.pm for c in self._ch), 0.0)
 
     def valve_opening(self, channel: int) -> tuple[float, float]:
         """Openings (0..1) of the (inflate, release) valves."""
@@ -491,7 +490,8 @@ class PneumaticPlant:
 
     def tube_flow_kg_s(self, channel: int) -> float:
         """Present mass flow (kg/s) from the manifold into the chamber."""
-        return _tube(self._tc[channel], self._ch[channel].pm, self._pc[self.connections[channel]])[0]
+        c = self._ch[channel]
+        return _tube((c.tkl, c.tkt), c.pm, self._pc[self.connections[channel]])[0]
 
     def supplied_mass_kg(self, channel: int) -> float:
         """Cumulative mass that came in through a channel's inflate valve."""
@@ -612,8 +612,9 @@ class PneumaticPlant:
         phi = 0.0
         for i in feeds:
             qin, qout = self.valve_flow_kg_s(i)
-            qt = _tube(self._tc[i], self._ch[i].pm, p)[0]
-            worst = max(worst, abs(qin - qout - qt) / self._cm[i])
+            c = self._ch[i]
+            qt = _tube((c.tkl, c.tkt), c.pm, p)[0]
+            worst = max(worst, abs(qin - qout - qt) / c.cm)
             phi += g * R * (T if qt > 0 else t) * qt
         kl = self._kleak[k]
         if kl > 0.0 and p != patm:
@@ -669,8 +670,8 @@ class PneumaticPlant:
         ch = self.chambers[k]
         p = self._pc[k]
         if not any(self._valve_open(i) for i in feeds):
-            mass = self._mc[k] + sum((self._cm[i] * self._ch[i].pm for i in feeds), 0.0)
-            cm = sum((self._cm[i] for i in feeds), 0.0)
+            mass = self._mc[k] + sum((self._ch[i].cm * self._ch[i].pm for i in feeds), 0.0)
+            cm = sum((self._ch[i].cm for i in feeds), 0.0)
             vt = self._vt[k]
             for _ in range(60):  # Newton on p (V(p) + vt) / (R T) + cm p = mass
                 v, s = ch.volume_and_slope(p - patm)

@@ -75,7 +75,7 @@ Speed: an evaluation of the loads (curve quadrature, interface Newton warm-start
 lengths, weights) also gives their Jacobian in the state, by forward differences over a batch of
 4 S + 1 states evaluated together, and their expansion to second order in the pressures. Between
 evaluations the robot follows that linearisation exactly: the Kelvin-Voigt law becomes linear with
-constant coefficients, solved in the eigenvectors of its matrix (``_linearise``), so a step is one
+constant coefficients, solved in the eigenvectors of its matrix (``_linearisation``), so a step is one
 elementwise product and one small matrix-vector product, and a pressure change one more; the outputs
 (actuator and sensor lengths) are affine in the same coordinates and are those of the current state.
 The loads are evaluated again after ``evaluation_interval_s`` (500 ms), or sooner when the state has
@@ -138,7 +138,8 @@ _OWN_WEIGHTS = GL_WEIGHTS * (2.0 * GL_NODES - 1.0)
 class _Linearisation(NamedTuple):
     """One linearisation of the motion (``SkinRobot._linearisation``): the evaluation it was made
     from, its modes (lam None: no modal form, A instead), the pressure terms (z = zc + Z (p, p^2))
-    and the pressures within which it holds (per actuator, clipped at 0 as the force laws take them)."""
+    and the pressures within which it holds (per actuator, in the pressures the force laws take,
+    negative gauge pressures as 0: the limit rows of Z)."""
     ev: dict
     lam: np.ndarray | None
     Wy: np.ndarray
@@ -401,7 +402,7 @@ class SkinRobot:
         self._sel_act = self._sel[:, self._act_index]  # output rows of each actuator's interface length
         self._wc_rows = n + na + self._circ_n
         self._wc_cols = 4 * self._c_seg + 2
-        # the pressure limits' rows of ``_linearise``'s Z: dp (upper limit) and -dp (lower limit)
+        # the pressure limits' rows of ``_linearisation``'s Z: dp (upper limit) and -dp (lower limit)
         self._lim_rows = n + n_out + np.arange(2 * na)
         self._lim_cols = np.tile(np.arange(na), 2)
         self._lim_sign = np.repeat([1.0, -1.0], na)
@@ -464,7 +465,7 @@ class SkinRobot:
             dt_s -= h
 
     def _advance(self, h: float) -> None:
-        """The linearised approach (see ``_linearise``) over h at the present pressures, in closed form."""
+        """The linearised approach (see ``_linearisation``) over h at the present pressures, in closed form."""
         n = self._n
         if self._lam is not None:  # each mode's deviation from its equilibrium decays by exp(lambda h)
             if h != self._h:
@@ -616,9 +617,10 @@ class SkinRobot:
         y = (self._current_q() - self._q0).reshape(-1)
         since = self._since_eval
         u = self._u[:self.n_actuators]
-        for lin in self._lins:
+        for k, lin in enumerate(self._lins):
             if np.all(u >= lin.p_lo) and np.all(u <= lin.p_hi):
                 self.linearisations_reused += 1
+                self._lins.insert(0, self._lins.pop(k))   # the latest used is the last let go
                 self._install(lin)
                 break
         else:
@@ -1081,14 +1083,15 @@ class SkinRobot:
         return self.segment_transforms()[-1][:3, 3].copy()
 
     def axial_forces_n(self) -> np.ndarray:
-        """Axial force on each segment (N, tension positive) at the last evaluation of the loads (at most
-        ``evaluation_interval_s`` ago)."""
+        """Axial force on each segment (N, tension positive) at the evaluation of the loads the motion now
+        follows (its state at most ``evaluation_interval_s`` ago, its pressures within that
+        linearisation's range of the present ones)."""
         return self._ev["axial"].copy()
 
     def buckling(self, fraction: float = 1.0) -> list[tuple[int, float, float]]:
         """(segment index, compressive load N, Timoshenko buckling force N) of each segment whose
-        compressive load exceeds `fraction` of the buckling force (eq. 8.31), at the last evaluation
-        of the loads."""
+        compressive load exceeds `fraction` of the buckling force (eq. 8.31), at the evaluation of the
+        loads the motion now follows (``axial_forces_n``)."""
         ev = self._ev
         memo = self._buckling_memo
         if memo[0] is not ev or memo[1] != fraction:  # the loads change only at an evaluation

@@ -216,6 +216,7 @@ class Serial(SerialBase):
 
     def close(self) -> None:
         if self.is_open:
+            self.cancel_read()            # a read in another thread holds the lock: end it first
             with self._lock:
                 self._drain_inbox()
                 self.is_open = False
@@ -336,8 +337,9 @@ class Serial(SerialBase):
 
     def cancel_read(self) -> None:
         self._cancel_read = True
-        if self._sim is not None:
-            self._sim.request_stop()
+        sim = self._sim                   # (read once: another thread may rebuild the world)
+        if sim is not None:
+            sim.request_stop()
 
     def cancel_write(self) -> None:
         pass                              # writes never block
@@ -355,7 +357,9 @@ class Serial(SerialBase):
                 self._lock.release()
         else:
             self._inbox.append(data)      # another thread is running the rig: it picks this up
-            self._sim.request_stop()
+            sim = self._sim
+            if sim is not None:
+                sim.request_stop()
         return len(data)
 
     def flush(self) -> None:

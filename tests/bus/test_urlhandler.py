@@ -425,3 +425,44 @@ def test_cancel_read_from_another_thread_ends_the_read():
         assert got["data"] == b""
     finally:
         port.close()
+
+
+def test_close_from_another_thread_ends_the_read_and_closes():
+    port = protocol_softloop.Serial("softloop://regulator-bench", baudrate=57600, timeout=None)
+    port.read_until(b"\xf7")
+    got = {}
+    started = threading.Event()
+
+    def reader():
+        started.set()
+        got["data"] = port.read(10)           # nothing comes: only the close can end it
+
+    th = threading.Thread(target=reader)
+    th.start()
+    started.wait(10)
+    port.close()
+    th.join(10)
+    assert not th.is_alive() and got["data"] == b""
+    assert not port.is_open
+
+
+def test_a_read_ends_at_the_event_that_delivers_its_bytes():
+    # the bytes' own delivery stops the run (Simulator.request_stop from _from_device); the stop
+    # predicate, asked at every event, is the reference: the same virtual time to the nanosecond
+    def answer_time():
+        port = protocol_softloop.Serial("softloop://regulator-bench", baudrate=57600, timeout=5.0)
+        try:
+            port.read_until(b"\xf7")
+            port.write(b"\xf9")                # REPORT_VERSION
+            assert port.read(3) == b"\xf9\x02\x05"
+            return port._sim.now
+        finally:
+            port.close()
+
+    fast = answer_time()
+    every = protocol_softloop.STOP_EVERY
+    protocol_softloop.STOP_EVERY = 1
+    try:
+        assert answer_time() == fast
+    finally:
+        protocol_softloop.STOP_EVERY = every
