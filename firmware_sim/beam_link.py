@@ -46,6 +46,23 @@ MAX_STEP_NS = 10 * MS
 HISTORY_NS = 10 * S
 
 
+class AdcInputs:
+    """An ADS1115's `source`: AIN0..AIN3 at `t_ns` from the beams wired to that chip (each drives
+    its own inputs; the rest are grounded). Here rather than in the rig loader, so that it runs
+    compiled: the chip asks at every conversion."""
+
+    def __init__(self, links: Sequence["BeamLink"]):
+        self.links = list(links)
+
+    def __call__(self, t_ns: int) -> tuple[float, float, float, float]:
+        v = [0.0, 0.0, 0.0, 0.0]
+        for lk in self.links:
+            for i, x in enumerate(lk.ain_v(t_ns)):
+                if lk.ain_gauges[i] is not None:
+                    v[i] = x
+        return v[0], v[1], v[2], v[3]
+
+
 class BeamLink:
     def __init__(self, sim: Simulator, beam: Beam, left: SmaDriver, right: SmaDriver,
                  conditioners: Sequence[StrainConditioner], ain_gauges: Sequence[int | str | None],

@@ -52,7 +52,7 @@ from bus.i2c import DuplicateAddress, I2CBus
 from firmware_sim.ads1115 import ADS1115
 from firmware_sim.arduino.pins import PWM_FREQUENCY_HZ
 from firmware_sim.arduino.uno import Sketch, Uno
-from firmware_sim.beam_link import REFERENCE, AngleJigControl, AngleScaleReader, BeamLink
+from firmware_sim.beam_link import REFERENCE, AdcInputs, AngleJigControl, AngleScaleReader, BeamLink
 from firmware_sim.capacitive_board import CIRCUIT, CapacitiveBoard, SkinHarness
 from firmware_sim.pic_regulator import PROFILES, PicRegulator
 from firmware_sim.pneumatic_link import PneumaticLink
@@ -638,18 +638,8 @@ def _build_beams(rig: Rig, cfg: dict, path: Path, trace: Callable[[dict], None] 
         rig.instruments[f"angle_jig{suffix}"] = AngleJigControl(link)
         rig.instruments[f"angle_scale{suffix}"] = AngleScaleReader(link)
     for a in cfg["ads1115"]:
-        links = wired.get(a["name"], [])
-
-        def source(t_ns: int, links=links) -> tuple[float, float, float, float]:
-            v = [0.0, 0.0, 0.0, 0.0]
-            for lk in links:               # each beam drives its own inputs; the rest are grounded
-                for i, x in enumerate(lk.ain_v(t_ns)):
-                    if lk.ain_gauges[i] is not None:
-                        v[i] = x
-            return v[0], v[1], v[2], v[3]
-
-        adc = ADS1115(sim, source, device_rng(seed, a["name"]), address=a["address"], vdd_v=a["vdd_v"],
-                      name=a["name"])
+        adc = ADS1115(sim, AdcInputs(wired.get(a["name"], [])), device_rng(seed, a["name"]),
+                      address=a["address"], vdd_v=a["vdd_v"], name=a["name"])
         try:
             rig.bus.attach(adc)
         except DuplicateAddress as e:
