@@ -73,7 +73,7 @@ class SkinLink:
         self._tick_cb = self._tick  # bound once: a method read as a value is a new object each time
         self._held_sensors: dict[int, float] = {}     # sensor index -> fixture length (m)
         self._held_actuators: dict[int, float] = {}   # actuator index -> fixture length (m)
-        self._impose(robot.actuator_lengths_m().tolist())
+        self._impose()
 
     def start(self) -> None:
         if self._event is None:
@@ -94,7 +94,7 @@ class SkinLink:
         self.robot.step((t_ns - self.t) / S)
         self.t = t_ns
         self.ticks += 1
-        self._impose(self.robot.actuator_lengths_m().tolist())
+        self._impose()
         near = self.robot.buckling(BUCKLING_CLEAR_FRACTION)
         if near or self._buckled:
             self._watch_buckling(near)
@@ -114,9 +114,10 @@ class SkinLink:
                 self._buckled.add(i)
         self._buckled &= {i for i, _, _ in near}
 
-    def _impose(self, lengths: list[float]) -> None:
+    def _impose(self) -> None:
         """Each chamber takes its actuator's length; the network of a chamber that moved plans anew.
-        (Python floats: numpy scalars would make each comparison a numpy operation.)"""
+        (As Python floats: numpy scalars would make each comparison a numpy operation.)"""
+        lengths: list[float] = self.robot.actuator_lengths_m().tolist()
         for i, (chamber, length) in enumerate(zip(self.chambers, lengths)):
             if i in self._held_actuators:
                 continue
@@ -154,7 +155,7 @@ class SkinLink:
     def release_actuators(self) -> None:
         self._held_actuators.clear()
         self.advance_to(self.sim.now)
-        self._impose(self.robot.actuator_lengths_m().tolist())
+        self._impose()
 
     def actuator_force_n(self, actuator: int) -> float:
         """What a load cell on a held actuator reads: its force at the chamber's pressure and the

@@ -425,9 +425,10 @@ class PneumaticPlant:
         """Set the two valve coils of a channel; the openings follow with the switching times."""
         inflate_on = bool(inflate_on)
         release_on = bool(release_on)
-        if inflate_on != self._ch[channel].on_in or release_on != self._ch[channel].on_out:
-            self._ch[channel].on_in = inflate_on
-            self._ch[channel].on_out = release_on
+        c = self._ch[channel]
+        if inflate_on != c.on_in or release_on != c.on_out:
+            c.on_in = inflate_on
+            c.on_out = release_on
             self._quiet = False
             self._frozen[self.connections[channel]] = False
             self._moving = True
@@ -458,7 +459,8 @@ class PneumaticPlant:
         return self._volume(chamber)
 
     def manifold_mass_kg(self, channel: int) -> float:
-        return self._ch[channel].cm * self._ch[channel].pm
+        c = self._ch[channel]
+        return c.cm * c.pm
 
     def total_mass_kg(self) -> float:
         """All gas in the network (chambers, manifolds and tubes)."""
@@ -467,15 +469,16 @@ class PneumaticPlant:
 
     def valve_opening(self, channel: int) -> tuple[float, float]:
         """Openings (0..1) of the (inflate, release) valves."""
-        return self._ch[channel].s_in, self._ch[channel].s_out
+        c = self._ch[channel]
+        return c.s_in, c.s_out
 
     def valve_flow_kg_s(self, channel: int) -> tuple[float, float]:
         """Present mass flows (kg/s) through the (inflate, release) valves, positive supply -> port and
         port -> atmosphere."""
-        pm = self._ch[channel].pm
-        ps = self._ch[channel].ps
-        patm = self._patm
         cc = self._ch[channel]
+        pm = cc.pm
+        ps = cc.ps
+        patm = self._patm
         kin = cc.k_in * cc.s_in
         kout = cc.k_out * cc.s_out
         qin = 0.0
@@ -589,14 +592,16 @@ class PneumaticPlant:
 
     def _ramping(self, channels: tuple[int, ...]) -> bool:
         for i in channels:
-            if self._ch[i].s_in != (1.0 if self._ch[i].on_in else 0.0):
+            c = self._ch[i]
+            if c.s_in != (1.0 if c.on_in else 0.0):
                 return True
-            if self._ch[i].s_out != (1.0 if self._ch[i].on_out else 0.0):
+            if c.s_out != (1.0 if c.on_out else 0.0):
                 return True
         return False
 
     def _valve_open(self, i: int) -> bool:
-        return self._ch[i].s_in > 0.0 or self._ch[i].s_out > 0.0
+        c = self._ch[i]
+        return c.s_in > 0.0 or c.s_out > 0.0
 
     def _chamber_rate(self, k: int) -> float:
         """Largest |dp/dt| (Pa/s) in chamber k and its manifolds, evaluated explicitly from the

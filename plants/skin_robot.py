@@ -212,8 +212,8 @@ class SkinRobot:
     ones)."""
     LINEARISATIONS_KEPT = 6
     """Linearisations kept per geometry for pressures that come back (``_relinearise_pressures``): on
-    the host's spiral about a third of the pressure changes that leave a linearisation's range land
-    in an earlier one's; beyond the last few, hits are rare and each costs a look."""
+    the host's closed-loop spiral 123 of the 328 pressure changes that leave a linearisation's range
+    land in an earlier one's; keeping 3 or 12 instead cost the same within that run's spread."""
     MODAL_COND_MAX = 1e6
     """Largest entry of the inverse of the (unit-column) eigenvector matrix of the linearised dynamics,
     about its condition number, for the modal closed form; past it (near-defective modes) each step
