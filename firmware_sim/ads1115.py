@@ -47,8 +47,9 @@ Conversions
   conversion n (counted from construction) is the n-th draw of one stream, so a result does not depend on
   when the host happened to look.
 - Data rate: 8 ... 860 SPS; conversion time 1/DR (7.3.6). The oscillator of each part is off by a rate error
-  drawn once, uniformly within +-10 % (Electrical Characteristics, "data rate variation"), from the chip's
-  generator, so every conversion of that part takes (1/DR)(1 + error), rounded to the nanosecond.
+  drawn once, uniformly within +-10 % (Electrical Characteristics, "data rate variation": the variation of
+  the rate, not of its period), from the chip's generator, so the part converts at DR (1 + error) and every
+  conversion takes 1 / (DR (1 + error)), rounded to the nanosecond.
 - Single-shot (MODE = 1, power-down): writing OS = 1 in power-down starts one conversion after a 25 us
   power-up (7.4.2.1); the result is in the Conversion register at the end of the conversion and the chip
   powers down again. OS reads 0 from the write (the power-up counts as converting: a driver polling OS can
@@ -289,7 +290,7 @@ class ADS1115(I2CTarget):
         self.vdd_v = float(vdd_v)
         #: multiplies the datasheet noise (1.0); 0 gives an ideal, noiseless converter
         self.noise_scale = float(noise_scale)
-        #: this part's oscillator error: every conversion takes (1/DR)(1 + rate_error)
+        #: this part's oscillator error: it converts at DR (1 + rate_error)
         self.rate_error = float(rng.uniform(-RATE_ERROR_MAX, RATE_ERROR_MAX))
         #: conversions completed since construction (the index of the noise stream)
         self.conversions = 0
@@ -311,7 +312,7 @@ class ADS1115(I2CTarget):
         """This part's real conversion time at DR code `dr_code` (default: the Config register's)."""
         if dr_code is None:
             dr_code = _DR.get(self._config)
-        return int(round(S / DATA_RATES_SPS[dr_code & 0b111] * (1.0 + self.rate_error)))
+        return int(round(S / (DATA_RATES_SPS[dr_code & 0b111] * (1.0 + self.rate_error))))
 
     def alert_level(self, now_ns: int) -> bool:
         """Level of the open-drain ALERT/RDY pin at `now_ns` (True = high; high-impedance reads high)."""

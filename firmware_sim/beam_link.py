@@ -91,7 +91,7 @@ class BeamLink:
         for driver in (self.left, self.right):
             if driver.pin == pin:
                 self.advance_to(self.sim.now)
-                driver.set_input_v(self.sim.now, average_output_v(pin, state))
+                driver.set_input_v(self.sim.now, average_output_v(pin, state), state.pwm_hz)
 
     # --- the ADS1115's side -----------------------------------------------------------------
     def ain_v(self, t_ns: int) -> tuple[float, float, float, float]:

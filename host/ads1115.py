@@ -20,7 +20,7 @@ bits  field      values
 14:12 MUX        :class:`Mux` (AIN0-AIN1 … AIN3-GND)
 11:9  PGA        :class:`Pga` full-scale range ±6.144 … ±0.256 V; LSB = FS / 32768
 8     MODE       :class:`Mode` 0 continuous, 1 single-shot (power-down)
-7:5   DR         :class:`DataRate` 8 … 860 SPS; one conversion takes 1/DR (±10 % per part)
+7:5   DR         :class:`DataRate` 8 … 860 SPS; one conversion takes 1/DR (the rate ±10 % per part)
 4     COMP_MODE  :class:`CompMode` traditional / window
 3     COMP_POL   :class:`CompPol` ALERT/RDY active low / high
 2     COMP_LAT   :class:`CompLat` non-latching / latching

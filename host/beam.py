@@ -33,7 +33,8 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from host.ads1115 import ADS1115, ADS1115Stream, DataRate, Mux, Pga
+from host.ads1115 import ADS1115, ADS1115Stream, DataRate, Frame, Mux, Pga
+from host.errors import ExperimentError
 from host.firmata import Firmata
 
 #: the beam's range of motion, degrees either way (sect. 4.2.3)
@@ -168,6 +169,11 @@ def parse_inputs(name: str) -> str:
     return n
 
 
+class ClippedReading(ExperimentError):
+    """A gauge input reads the converter's full scale: the code is not the gauge's voltage, and eq. 4.1
+    on it would give an angle the beam is not at."""
+
+
 class BeamSensor:
     """The two strain gauges through the ADS1115 (`inputs`: see ``GAUGE_INPUTS``), streamed at
     10 Hz frames."""
@@ -188,3 +194,16 @@ class BeamSensor:
     def stream(self) -> ADS1115Stream:
         return self.adc.stream(self.channels, self.interval_ms, pga=self.pga, data_rate=GAUGE_DATA_RATE,
                                timeout_s=self.timeout_s)
+
+    def check_frame(self, frame: Frame) -> None:
+        """Raise :class:`ClippedReading` if a channel of `frame` reads the converter's full scale
+        (+32767 or -32768). A gauge in working order never gets there (3.4-3.6 V on the single-ended
+        inputs' ±4.096 V, within ±0.2 V of the reference on the differential ones' ±2.048 V); an open
+        gauge wire drives the conditioning output to its rail, and an unwired reference leaves AIN3
+        floating."""
+        for mux, code in zip(self.channels, frame.codes):
+            if code in (0x7FFF, -0x8000):
+                hint = ("is the conditioning board's 2.5 V reference wired to AIN3?" if self.inputs == "differential"
+                        else "is a gauge wire open, or the conditioning output above the converter's range?")
+                raise ClippedReading(f"ADS1115 {mux.name} reads its full scale ({code:+d}, "
+                                     f"±{self.pga.full_scale_v:g} V): {hint}")

@@ -283,19 +283,13 @@ def positioner_for(firmata: Firmata, *, answers: TextIO, prompt_to: TextIO) -> J
 
 def read_gauges(sensor: BeamSensor, settle_s: float, average_s: float) -> tuple[float, float]:
     """Start the gauge stream, drop `settle_s` of frames, average `average_s` of frames, stop. A
-    reading at the converter's full scale is refused: it is not the gauge's voltage."""
+    reading at the converter's full scale is refused (``BeamSensor.check_frame``)."""
     with sensor.stream() as stream:
         if settle_s > 0:
             stream.frames_for(settle_s)
         frames = stream.frames_for(average_s)
     for f in frames:
-        for mux, code in zip(sensor.channels, f.codes):
-            if code in (32767, -32768):
-                hint = ("is the conditioning board's 2.5 V reference wired to AIN3?"
-                        if sensor.inputs == "differential"
-                        else "is the gauge's conditioning output above the converter's range?")
-                raise ExperimentError(f"ADS1115 {mux.name} reads its full scale ({code:+d}, "
-                                      f"±{sensor.pga.full_scale_v:g} V): {hint}")
+        sensor.check_frame(f)
     v = np.array([f.volts for f in frames])
     return float(v[:, 0].mean()), float(v[:, 1].mean())
 

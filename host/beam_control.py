@@ -18,7 +18,8 @@ Timing: each frame of :class:`host.beam.BeamSensor` (both gauges, every 100 ms o
 cadence) is one control step; θ comes from the calibration (eq. 4.1), the PWM write follows the
 frame at once. t = 0 is the first frame of a run. Nothing sleeps.
 
-Faults: if the ADS1115 NACKs, stops reporting, or loses its configuration during a run, both SMA
+Faults: if the ADS1115 NACKs, stops reporting, loses its configuration, or a gauge input reads the
+converter's full scale (a clipped code: an open gauge wire, an unwired reference) during a run, both SMA
 drivers are set to 0 and :class:`ControlStopped` is raised with one line saying so (or saying that
 the board did not confirm it: a hung or rebooting board may still drive a coil). Both drivers are
 also set to 0 when a run ends, however it ends.
@@ -36,7 +37,7 @@ import numpy as np
 
 from host import metrics
 from host.ads1115 import StaleConversion
-from host.beam import (PWM_MAX, SAFE_MAX_PWM, BeamSensor, SMADrivers, check_angle, check_pwm,
+from host.beam import (PWM_MAX, SAFE_MAX_PWM, BeamSensor, ClippedReading, SMADrivers, check_angle, check_pwm,
                        parse_coil)
 from host.beam_calibration import Calibration
 from host.beam_references import Program, ReferenceSignal, single
@@ -205,8 +206,9 @@ def _frames(firmata: Firmata, sensor: BeamSensor, drivers: SMADrivers, duration_
         sensor.ensure_present()
         with sensor.stream() as stream:
             for t, frame in stream.timed_frames(duration_s):
+                sensor.check_frame(frame)
                 step(t, frame.volts[0], frame.volts[1])
-    except (NoDevice, StaleConversion, FirmataError) as exc:
+    except (NoDevice, StaleConversion, ClippedReading, FirmataError) as exc:
         raise _faulted(exc, drivers) from exc
     finally:
         drivers.safe_off()

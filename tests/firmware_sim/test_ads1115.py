@@ -286,8 +286,8 @@ def test_single_shot_os_reads_zero_for_exactly_one_conversion_period(dr):
     b = Bench(seed=10 + dr)
     T = b.period(dr)
     nominal = S / DATA_RATES_SPS[dr]
-    assert T == round(nominal * (1 + b.chip.rate_error))
-    assert abs(T / nominal - 1) <= 0.10 + 1e-9
+    assert T == round(nominal / (1 + b.chip.rate_error))
+    assert abs(nominal / T - 1) <= 0.10 + 1e-9    # the rate within +-10 % (a period of 0.909-1.111 x 1/DR)
     t = 3 * MS
     assert b.os_bit() == 1
     te = b.single_shot(t, dr=dr)
@@ -304,6 +304,10 @@ def test_rate_error_is_one_uniform_draw_per_part():
             for s in range(300)]
     assert all(-0.10 <= e <= 0.10 for e in errs)
     assert min(errs) < -0.08 and max(errs) > 0.08 and len(set(errs)) == 300
+    for s in (int(np.argmin(errs)), int(np.argmax(errs))):      # the extreme parts, at 860 SPS
+        chip = ADS1115(Simulator(), lambda t: (0, 0, 0, 0), np.random.default_rng(s))
+        rate = S / chip.conversion_period_ns(0b111)
+        assert rate == pytest.approx(860 * (1 + errs[s]), rel=1e-6) and 0.90 * 860 <= rate <= 1.10 * 860
     again = ADS1115(Simulator(), lambda t: (0, 0, 0, 0), np.random.default_rng(17)).rate_error
     assert again == errs[17]
 

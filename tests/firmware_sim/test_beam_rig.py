@@ -32,7 +32,8 @@ def test_pwm_on_pin_5_heats_the_left_coil_and_bends_the_beam_positive(name):
     run_to(rig, 20 * S)
     link.advance_to(rig.sim.now)
     beam = link.beam
-    assert beam.left_coil.current_a == pytest.approx(5.0 * 31 / 256, rel=1e-3)   # settled filter
+    # settled filter: the mean 31/256 x 5 V over 1 ohm, and the RMS of the ripple on it (+0.12 %)
+    assert beam.left_coil.current_a == pytest.approx(5.0 * 31 / 256 * 1.0012, rel=2e-4)
     assert beam.right_coil.current_a == 0.0
     assert beam.angle_rad > math.radians(5)
     rig.uno.pins.analog_write(5, 0)
@@ -40,6 +41,27 @@ def test_pwm_on_pin_5_heats_the_left_coil_and_bends_the_beam_positive(name):
     run_to(rig, 60 * S)
     link.advance_to(rig.sim.now)
     assert beam.angle_rad < 0
+
+
+def test_both_coils_share_the_bench_supplys_1_a():
+    """Sect. 4.5.2: one KA3005D at 6.00 V / 1.00 A feeds both drivers. Each alone takes its 700 mA
+    (the MOSFET's limit); both at once ask for 1.4 A, and the supply in constant current gives
+    each half of its 1 A."""
+    rig, _ = started()
+    link = rig.beam_links["prismatic"]
+    beam = link.beam
+    rig.uno.pins.analog_write(5, 100)
+    run_to(rig, 1 * S)
+    link.advance_to(rig.sim.now)
+    assert beam.left_coil.current_a == pytest.approx(0.700) and beam.right_coil.current_a == 0.0
+    rig.uno.pins.analog_write(6, 100)
+    run_to(rig, 2 * S)
+    link.advance_to(rig.sim.now)
+    assert beam.left_coil.current_a == pytest.approx(0.500) and beam.right_coil.current_a == pytest.approx(0.500)
+    rig.uno.pins.analog_write(5, 0)
+    run_to(rig, 3 * S)
+    link.advance_to(rig.sim.now)
+    assert beam.left_coil.current_a < 1e-9 and beam.right_coil.current_a == pytest.approx(0.700)   # filter decayed
 
 
 def test_converter_inputs_are_the_conditioned_gauges():

@@ -33,6 +33,25 @@ def test_converter_lost_mid_run_stops_both_coils_and_says_so(bench):
     assert pins.state(6).duty is None and pins.state(6).level == 0
 
 
+def test_an_open_gauge_mid_run_stops_both_coils_and_says_so(bench):
+    """A gauge's lead comes off its pin: the conditioning output goes to its rail and the ADS1115
+    reads its full scale. Eq. 4.1 on that code would give an angle the beam is not at (the loop
+    would drive one coil at its cap for good), so the controller refuses it."""
+    board, cal = bench
+    rig = board.port.rig
+    link = rig.beam_links["prismatic"]
+    rig.sim.call_at(rig.sim.now + 6 * S, link.conditioners[1].open_circuit)
+    with pytest.raises(ControlStopped) as e:
+        run_closed_loop(board, cal, step(30.0, 20.0), PAPER_GAINS["prismatic"])
+    text = str(e.value)
+    assert "\n" not in text
+    assert text.startswith("ADS1115 AIN1 reads its full scale (+32767, ±4.096 V): is a gauge wire open")
+    assert text.endswith("both SMA drivers set to 0, control stopped")
+    pins = rig.uno.pins
+    assert pins.state(5).duty is None and pins.state(5).level == 0
+    assert pins.state(6).duty is None and pins.state(6).level == 0
+
+
 def test_an_uncapped_coil_overheats_visibly_and_the_cap_prevents_it():
     """A target beyond the beam's reach keeps the PID saturated. Uncapped (PWM 255: the driver's
     700 mA), the coil passes the rig's 150 °C limit and the rig's trace says so; under
