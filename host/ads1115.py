@@ -88,6 +88,8 @@ RESET_VALUES = {Register.CONVERSION: 0x0000, Register.CONFIG: 0x8583,
 
 #: address by the ADDR pin (Table 7-2)
 ADDRESS_GND, ADDRESS_VDD, ADDRESS_SDA, ADDRESS_SCL = 0x48, 0x49, 0x4A, 0x4B
+#: the four addresses the ADDR pin selects (GND, VDD, SDA, SCL)
+ADDRESSES = (ADDRESS_GND, ADDRESS_VDD, ADDRESS_SDA, ADDRESS_SCL)
 DEFAULT_ADDRESS = ADDRESS_GND
 
 # bit positions of the Config register fields

@@ -40,6 +40,7 @@ from typing import Any, Callable, Protocol, Sequence, TextIO
 import numpy as np
 
 from host.jsonfile import read_json
+from host.ads1115 import ADDRESSES as ADS1115_ADDRESSES
 from host.beam import (ADS1115_ADDRESS, ANGLE_LIMIT_DEG, FULL_SCALE_DEG, GAUGE_INPUTS,
                        BeamSensor, SMADrivers, check_angle, instruments_of)
 from host.errors import ExperimentError
@@ -104,6 +105,11 @@ class Calibration:
         return self.meta.get("inputs", "single")
 
     @property
+    def address(self) -> int:
+        """The ADS1115's I2C address the gauges were read at (files from before: 0x48)."""
+        return int(self.meta.get("address", ADS1115_ADDRESS))
+
+    @property
     def interval95_pct_fs(self) -> float:
         """The 95 % interval as a percentage of the 120° full scale (as 4.6 quotes it)."""
         return 100.0 * self.interval95_deg / FULL_SCALE_DEG
@@ -156,27 +162,44 @@ class Calibration:
             raise bad(f"no \"format\": \"{FILE_FORMAT}\"")
         if doc.get("version") != FILE_VERSION:
             raise bad(f"version {doc.get('version')!r}, this softloop reads version {FILE_VERSION}")
-        try:
-            c = doc["coefficients"]
-            a = [float(c[k]) for k in ("a0", "a1", "a2")]
-            s = float(doc["residual_sd_deg"])
-            n = int(doc["n"])
-            xtx = tuple(tuple(float(v) for v in row) for row in doc["xtx_inv"])
-            points = tuple(CalibrationPoint(int(p["order"]), float(p["angle_deg"]), float(p["v1"]),
-                                            float(p["v2"]),
-                                            None if p.get("scale_deg") is None else float(p["scale_deg"]))
-                           for p in doc.get("points", []))
-            rmse = float(doc.get("rmse_deg", math.nan))
-            i95 = float(doc["interval95_deg"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise bad(f"missing or bad field: {exc}") from None
-        if not all(math.isfinite(v) for v in (*a, s, i95)) or n < 4 or len(xtx) != 3 \
-                or any(len(r) != 3 for r in xtx):
-            raise bad("coefficients, residual or covariance out of shape")
+        def number(d: Any, key: str, where: str = "") -> float:
+            if not isinstance(d, dict) or key not in d:
+                raise bad(f"no {where}{key!r}")
+            v = d[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise bad(f"{where}{key!r} is {v!r}, not a number")
+            return float(v)
+
+        a = [number(doc.get("coefficients"), k, "coefficient ") for k in ("a0", "a1", "a2")]
+        s, i95 = number(doc, "residual_sd_deg"), number(doc, "interval95_deg")
+        n = number(doc, "n")
+        rmse = number(doc, "rmse_deg") if "rmse_deg" in doc else math.nan
+        xtx_doc = doc.get("xtx_inv")
+        if not (isinstance(xtx_doc, list) and len(xtx_doc) == 3
+                and all(isinstance(r, list) and len(r) == 3 for r in xtx_doc)):
+            raise bad("\"xtx_inv\" is not a 3 x 3 list of numbers")
+        xtx = tuple(tuple(number(dict(enumerate(r)), j, "xtx_inv entry ") for j in range(3)) for r in xtx_doc)
+        pts = doc.get("points", [])
+        if not isinstance(pts, list):
+            raise bad("\"points\" is not a list")
+        points = tuple(CalibrationPoint(int(number(p, "order", "point ")), number(p, "angle_deg", "point "),
+                                        number(p, "v1", "point "), number(p, "v2", "point "),
+                                        None if p.get("scale_deg") is None else number(p, "scale_deg", "point "))
+                       for p in pts)
+        if not all(math.isfinite(v) for v in (*a, s, i95)) or n != int(n) or n < 4:
+            raise bad("coefficients, residual or point count out of range")
+        n = int(n)
         meta = {k: doc[k] for k in ("beam", "inputs", "channels", "address", "pga_v", "seed", "repetitions",
                                     "port", "settle_s", "average_s") if k in doc}
-        if meta.get("inputs", "single") not in GAUGE_INPUTS:
-            raise bad(f"unknown gauge inputs {meta['inputs']!r}")
+        inputs = meta.get("inputs", "single")
+        if inputs not in GAUGE_INPUTS:
+            raise bad(f"unknown gauge inputs {inputs!r}")
+        address = meta.get("address", ADS1115_ADDRESS)
+        if isinstance(address, bool) or address not in ADS1115_ADDRESSES:
+            raise bad(f"ADS1115 address {address!r} is not one of 0x48-0x4B (the ADDR pin's four)")
+        pga_v = GAUGE_INPUTS[inputs][1].full_scale_v
+        if "pga_v" in meta and meta["pga_v"] != pga_v:
+            raise bad(f"made at ±{meta['pga_v']!r} V; {inputs} gauge inputs are read at ±{pga_v:g} V")
         return cls(*a, s, rmse, i95, n, xtx, points, meta)
 
     @classmethod

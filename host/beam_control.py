@@ -215,10 +215,16 @@ def _frames(firmata: Firmata, sensor: BeamSensor, drivers: SMADrivers, duration_
 
 
 def _check_inputs(sensor: BeamSensor, calibration: Calibration | None) -> None:
-    """Eq. 4.1's coefficients hold for the voltages they were fitted to (``host.beam.GAUGE_INPUTS``)."""
-    if calibration is not None and sensor.inputs != calibration.inputs:
+    """Eq. 4.1's coefficients hold for the voltages they were fitted to (``host.beam.GAUGE_INPUTS``), on
+    the converter they were read from."""
+    if calibration is None:
+        return
+    if sensor.inputs != calibration.inputs:
         raise ValueError(f"the calibration was made with {calibration.inputs} gauge inputs; the sensor reads "
                          f"{sensor.inputs} ones")
+    if sensor.adc.address != calibration.address:
+        raise ValueError(f"the calibration was made on the ADS1115 at 0x{calibration.address:02X}; the sensor "
+                         f"reads the one at 0x{sensor.adc.address:02X}")
 
 
 def _program_locator(program: Program):
@@ -247,7 +253,7 @@ def run_closed_loop(firmata: Firmata, calibration: Calibration, program: Program
         program = single(program)
     check_program(program)
     check_pwm(max_pwm, "max PWM")
-    sensor = sensor or BeamSensor(firmata, inputs=calibration.inputs)
+    sensor = sensor or BeamSensor(firmata, address=calibration.address, inputs=calibration.inputs)
     _check_inputs(sensor, calibration)
     drivers = SMADrivers(firmata, max_pwm=max_pwm)
     drivers.setup()
@@ -291,7 +297,8 @@ def run_open_loop(firmata: Firmata, coil: str, pwm: int, duration_s: float, *, r
         raise ValueError(f"PWM {pwm} is above the cap of {max_pwm}")
     if not (duration_s > 0 and math.isfinite(duration_s)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s!r}")
-    sensor = sensor or BeamSensor(firmata, inputs="single" if calibration is None else calibration.inputs)
+    sensor = sensor or (BeamSensor(firmata) if calibration is None
+                        else BeamSensor(firmata, address=calibration.address, inputs=calibration.inputs))
     _check_inputs(sensor, calibration)
     drivers = SMADrivers(firmata, max_pwm=max_pwm)
     drivers.setup()

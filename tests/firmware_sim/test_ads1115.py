@@ -197,6 +197,7 @@ def test_other_general_call_commands_are_ignored(caplog):
         b.bus.write(0x04)                         # "write programmable part of address": not supported
     b.bus.stop()
     assert b.read_reg(HI) == 0x0200
+    assert "general-call command 0x04 is not one the ADS1115 acts on; ignored" in caplog.text
 
 
 def test_reset_byte_to_the_own_address_is_an_invalid_pointer_not_a_reset(caplog):

@@ -116,7 +116,8 @@ def test_file_round_trip(tmp_path):
     ("not json", "not JSON"),
     ('{"format": "other"}', "not a usable beam calibration"),
     ('{"format": "softloop-beam-calibration", "version": 9}', "version 9"),
-    ('{"format": "softloop-beam-calibration", "version": 1, "coefficients": {}}', "missing or bad field"),
+    ('{"format": "softloop-beam-calibration", "version": 1, "coefficients": {}}', "no coefficient 'a0'"),
+    ('{"format": "softloop-beam-calibration", "version": 1, "coefficients": [0, 0, 0]}', "no coefficient 'a0'"),
 ])
 def test_bad_files_are_one_line_errors(tmp_path, text, message):
     path = tmp_path / "bad.json"
@@ -284,8 +285,40 @@ def test_calibrate_without_the_adc(moved):
     assert not moved.jig.holding and abs(moved.scale.true_deg() - before) < 1.0   # it never did
 
 
-def test_calibration_from_dict_needs_enough_points():
+def good_doc(**changes):
     doc = {"format": "softloop-beam-calibration", "version": 1, "coefficients": {"a0": 0, "a1": 1, "a2": 2},
-           "residual_sd_deg": 1, "n": 2, "xtx_inv": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "interval95_deg": 1}
-    with pytest.raises(ValueError, match="out of shape"):
-        Calibration.from_dict(doc)
+           "residual_sd_deg": 1, "n": 27, "xtx_inv": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "interval95_deg": 1,
+           "inputs": "single", "address": 0x48, "pga_v": 4.096}
+    doc.update(changes)
+    return doc
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"n": 2}, "point count out of range"),
+    ({"n": 27.5}, "point count out of range"),
+    ({"coefficients": {"a0": 0, "a1": "1", "a2": 2}}, "coefficient 'a1' is '1', not a number"),
+    ({"coefficients": {"a0": 0, "a1": True, "a2": 2}}, "coefficient 'a1' is True, not a number"),
+    ({"interval95_deg": None}, "'interval95_deg' is None, not a number"),
+    ({"xtx_inv": [[1, 0], [0, 1]]}, "not a 3 x 3 list"),
+    ({"xtx_inv": [[1, 0, 0], [0, 1, 0], [0, 0, "x"]]}, "xtx_inv entry 2 is 'x'"),
+    ({"points": {"a": 1}}, "\"points\" is not a list"),
+    ({"points": [{"order": 0, "angle_deg": 15, "v1": 3.4}]}, "no point 'v2'"),
+    ({"address": 999}, "ADS1115 address 999 is not one of 0x48-0x4B"),
+    ({"pga_v": 2.048}, "made at ±2.048 V; single gauge inputs are read at ±4.096 V"),
+])
+def test_calibration_files_are_checked_field_by_field(changes, message):
+    assert Calibration.from_dict(good_doc()).address == 0x48
+    with pytest.raises(ValueError) as e:
+        Calibration.from_dict(good_doc(**changes), "cal.json")
+    text = str(e.value)
+    assert text.startswith("cal.json: not a usable beam calibration (") and message in text and "\n" not in text
+
+
+def test_the_controller_reads_the_converter_the_calibration_was_made_on(bench):
+    from host.beam_control import PAPER_GAINS, ControlStopped, run_closed_loop
+    from host.beam_references import step
+    cal = Calibration.from_dict(good_doc(address=0x49))
+    with pytest.raises(ControlStopped, match=r"^no ADS1115 ACKs at I2C address 73 \(0x49\)"):   # the bench's is at 0x48
+        run_closed_loop(bench.board, cal, step(20.0, 1.0), PAPER_GAINS["prismatic"])
+    with pytest.raises(ValueError, match="made on the ADS1115 at 0x49; the sensor reads the one at 0x48"):
+        run_closed_loop(bench.board, cal, step(20.0, 1.0), PAPER_GAINS["prismatic"], sensor=BeamSensor(bench.board))
