@@ -35,7 +35,7 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol, Sequence, TextIO
+from typing import Any, Callable, Iterable, Protocol, Sequence, TextIO
 
 import numpy as np
 
@@ -131,6 +131,13 @@ class Calibration:
     def fitted(self) -> np.ndarray:
         return np.array([self.angle_deg(p.v1, p.v2) for p in self.points])
 
+    def csv_rows(self) -> Iterable[tuple]:
+        """The points in the order they were taken, with eq. 4.1's estimate and its residual."""
+        yield ("order", "angle_deg", "v1", "v2", "scale_deg", "fit_deg", "residual_deg")
+        for p, fit in zip(self.points, self.fitted()):
+            yield (p.order + 1, f"{p.angle_deg:g}", f"{p.v1:.6f}", f"{p.v2:.6f}",
+                   "" if p.scale_deg is None else f"{p.scale_deg:.2f}", f"{fit:.3f}", f"{fit - p.angle_deg:.3f}")
+
     # ----- files
 
     def as_dict(self) -> dict[str, Any]:
@@ -214,6 +221,10 @@ def t_975(dof: int) -> float:
     return float(stdtrit(dof, 0.975))
 
 
+#: fit_calibration refuses gauges whose readings explain less than this share of the angles' variance
+MIN_R2 = 0.5
+
+
 def load_calibration(path: str | Path) -> Calibration:
     return Calibration.load(path)
 
@@ -237,6 +248,12 @@ def fit_calibration(angles_deg: Sequence[float], v1: Sequence[float], v2: Sequen
     resid = y - X @ coef
     rss = float(resid @ resid)
     dof = n - 3
+    tss = float(((y - y.mean()) ** 2).sum())
+    if tss > 0 and rss > (1.0 - MIN_R2) * tss:
+        # a beam left where it was while the angles were called out gives gauges that read noise: a
+        # fit of it is no calibration (sect. 4.6's worst, 10.6 deg over -60..60 deg, explains 98 %)
+        raise ExperimentError(f"the gauges do not follow the angle (eq. 4.1 explains {100 * (1 - rss / tss):.0f} % "
+                              "of its variance): was the beam at each angle when it was read?")
     s = math.sqrt(rss / dof)
     xtx_inv = np.linalg.inv(X.T @ X)
     lev = np.einsum("ij,jk,ik->i", X, xtx_inv, X)

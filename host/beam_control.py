@@ -44,8 +44,14 @@ from host.beam_references import Program, ReferenceSignal, single
 from host.errors import FirmataError, HostError, NoDevice
 from host.firmata import Firmata
 
-#: settling band: ±5 % of the step (the regulator paper's band, host/metrics.py), never narrower than
-#: this many degrees (the thesis gives no band; a 1° floor keeps gauge noise on small steps out of it)
+#: settling bands. The thesis gives none. Open loop, to within ±5 % of the final angle (the regulator
+#: paper's band, host/metrics.py). Closed loop, to within ±10 % of the step: Fig. 4.10 (from which 4.9
+#: reads 4.5-7.5 s) shows an 11-point moving average of three trials with a 95 % band several degrees
+#: wide, and the SMA's activation threshold with the pads' stick-slip leaves a limit cycle of about a
+#: degree around the target that ±5 % (±1.5° at 30°) would never admit for good. Never narrower than
+#: SETTLING_FLOOR_DEG (it keeps gauge noise on small steps out of the band).
+OPEN_LOOP_BAND_FRACTION = metrics.TOLERANCE
+CLOSED_LOOP_BAND_FRACTION = 0.10
 SETTLING_FLOOR_DEG = 1.0
 #: open loop: the final angle is the mean over the last tenth of the run, at least this long
 FINAL_WINDOW_S = 5.0
@@ -319,8 +325,8 @@ def run_open_loop(firmata: Firmata, coil: str, pwm: int, duration_s: float, *, r
 # metrics
 
 
-def settling_band(target_deg: float) -> float:
-    return max(metrics.TOLERANCE * abs(target_deg), SETTLING_FLOOR_DEG)
+def settling_band(target_deg: float, fraction: float = CLOSED_LOOP_BAND_FRACTION) -> float:
+    return max(fraction * abs(target_deg), SETTLING_FLOOR_DEG)
 
 
 @dataclass(frozen=True)
@@ -353,7 +359,7 @@ def step_report(t: Sequence[float], angle: Sequence[float], target_deg: float,
 @dataclass(frozen=True)
 class OpenLoopReport:
     final_angle_deg: float
-    settling_time_s: float       # to within settling_band(final) of the final angle, and staying
+    settling_time_s: float       # to within the open-loop band of the final angle, and staying
     peak_angle_deg: float
 
     def as_dict(self) -> dict[str, float]:
@@ -362,16 +368,46 @@ class OpenLoopReport:
 
 def open_loop_report(t: Sequence[float], angle: Sequence[float], band_deg: float | None = None) -> OpenLoopReport:
     """Final angle (mean of the last tenth, at least :data:`FINAL_WINDOW_S`), settling time to
-    within ±`band_deg` of it (default :func:`settling_band` of the final angle), largest angle."""
+    within ±`band_deg` of it (default ±5 % of the final angle, at least 1°), largest angle."""
     t = np.asarray(t, dtype=float)
     y = np.asarray(angle, dtype=float)
     if y.size == 0 or np.isnan(y).all():
         return OpenLoopReport(math.nan, math.nan, math.nan)
     window = max(FINAL_WINDOW_S, 0.1 * (t[-1] - t[0]))
     final = float(y[t >= t[-1] - window].mean())
-    ts = metrics.settling_time(t, y, final, band=settling_band(final) if band_deg is None else band_deg)
+    band = settling_band(final, OPEN_LOOP_BAND_FRACTION) if band_deg is None else band_deg
+    ts = metrics.settling_time(t, y, final, band=band)
     peak = float(y[np.argmax(np.abs(y))])
     return OpenLoopReport(final, ts, peak)
+
+
+#: open-loop ramp: the beam has begun to move once it is this far from where it started (degrees)
+ONSET_DEG = 1.0
+
+
+@dataclass(frozen=True)
+class RampReport:
+    end_angle_deg: float          # the last frame's angle
+    peak_angle_deg: float
+    onset_s: float                # first frame ONSET_DEG from the start (NaN: it never moved)
+    onset_pwm: float              # the PWM then: where the coil's activation threshold lies
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def open_loop_ramp_report(trace: Trace) -> RampReport:
+    """4.9's open-loop ramp: a PWM ramp moves nothing until the coil passes its activation
+    threshold (the reason the thesis gives for its ramps tracking worse than its steps), so the
+    ramp's figures are where the angle ended, its largest value, and when (at which PWM) the
+    beam began to move."""
+    t, y = trace.array("t_s"), trace.array("angle_deg")
+    if y.size == 0 or np.isnan(y).all():
+        return RampReport(math.nan, math.nan, math.nan, math.nan)
+    moved = np.flatnonzero(np.abs(y - y[0]) >= ONSET_DEG)
+    pwm = trace.array("pwm_a") + trace.array("pwm_b")          # one coil at a time
+    onset_s, onset_pwm = (float(t[moved[0]]), float(pwm[moved[0]])) if moved.size else (math.nan, math.nan)
+    return RampReport(float(y[-1]), float(y[np.argmax(np.abs(y))]), onset_s, onset_pwm)
 
 
 def tracking_report(trace: Trace) -> dict[str, float]:

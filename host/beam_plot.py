@@ -2,8 +2,9 @@
 
 The host layer may import only the standard library, pyserial, numpy and scipy (DESIGN.md, enforced
 by ``tests/host/test_layering.py``), so matplotlib is out; these plots are plain but always
-available: line charts of a run (angle and reference over time, and the two coils' PWM) and the
-measured-versus-fitted scatter of a gain search (Fig. 4.9 style). Text uses a 3 × 5 pixel font
+available: line charts of a run (angle and reference over time, and the two coils' PWM), the
+estimated-versus-actual angles of a calibration (Fig. 4.7 style) and the measured-versus-fitted
+scatter of a gain search (Fig. 4.9 style). Text uses a 3 × 5 pixel font
 (upper-case letters, digits and a few signs), drawn at twice its size.
 """
 
@@ -243,4 +244,23 @@ def plot_tuning(result, path: str | Path, title: str = "") -> None:
     best = result.best
     ax.scatter([result.fitted_error(best) if result.fit else best.total], [best.total], ORANGE, 6)
     ax.legend([("GAIN SETS", BLUE), ("BEST", ORANGE)])
+    _write(path, c, title)
+
+
+def plot_calibration(cal, path: str | Path, title: str = "") -> None:
+    """Eq. 4.1's estimate against the angle each point was held at, with the 1:1 line and the 95 %
+    prediction interval either side of it (Fig. 4.7)."""
+    W, H = 720, 640
+    c = Canvas(W, H)
+    c.text(W // 2, 10, title, anchor="centre")
+    actual = np.array([p.angle_deg for p in cal.points])
+    fitted = cal.fitted()
+    lim = _limits(actual, fitted, actual - cal.interval95_deg, actual + cal.interval95_deg)
+    ax = Axes(c, (90, 50, W - 30, H - 60), lim, lim, xlabel="ACTUAL ANGLE (DEG)", ylabel="ESTIMATED ANGLE (DEG)")
+    ends = np.array(lim)
+    ax.plot(ends, ends, BLACK, 1)
+    for side in (-1.0, 1.0):
+        ax.plot(ends, ends + side * cal.interval95_deg, ORANGE, 1, dash=6)
+    ax.scatter(actual, fitted, BLUE, 4)
+    ax.legend([("POINTS", BLUE), ("95 % INTERVAL", ORANGE)])
     _write(path, c, title)

@@ -724,11 +724,10 @@ def _add_beam_commands(sub, leaf) -> None:
         q.add_argument("--max-pwm", type=pwm_cap_arg, default=SAFE_MAX_PWM, metavar="N",
                        help=f"PWM cap for both coils (default {SAFE_MAX_PWM}: 0.645 A, below the coils' overheating)")
 
-    def outputs(q, series: bool = True) -> None:
-        what = "the trace (time_s, phase, reference_deg, angle_deg, v1, v2, u, pwm_a, pwm_b)" if series \
-            else "the grid (gains, per-signal and total errors, fitted error)"
+    def outputs(q, what: str = "the trace (time_s, phase, reference_deg, angle_deg, v1, v2, u, pwm_a, pwm_b)",
+                plot: str = "a PNG plot") -> None:
         q.add_argument("--csv", metavar="FILE|-", help=f"write {what} as CSV")
-        q.add_argument("--plot", metavar="FILE", help="write a PNG plot")
+        q.add_argument("--plot", metavar="FILE", help=f"write {plot}")
 
     q = leaf(bsub, "calibrate", "eq. 4.1 angle calibration: -60..+60° in 15° steps, randomized repetitions (4.6)")
     q.add_argument("--out", metavar="FILE", help="save the calibration as JSON (read by --calibration)")
@@ -744,6 +743,8 @@ def _add_beam_commands(sub, leaf) -> None:
                    help="single: AIN0, AIN1 against GND (default); differential: each against AIN3, where the "
                         "board's 2.5 V reference is wired (±2.048 V range). The calibration records it; "
                         "open-loop, pid and tune read the gauges the same way")
+    outputs(q, "the points (order, angle_deg, v1, v2, scale_deg, fit_deg, residual_deg)",
+            "a PNG plot of estimated against actual angle with the 95 % interval (Fig. 4.7)")
     q.set_defaults(func=cmd_beam_calibrate)
 
     q = leaf(bsub, "open-loop", "4.9 open-loop test: a PWM step (or ramp) on one coil, logging the angle")
@@ -754,7 +755,7 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--calibration", metavar="FILE", help="calibration (from beam calibrate) to log angles")
     max_pwm(q)
     q.add_argument("--band", type=positive_float, metavar="DEG",
-                   help="settling band around the final angle (default ±5 %% of it, at least ±1°)")
+                   help="step: settling band around the final angle (default ±5 %% of it, at least ±1°)")
     outputs(q)
     q.set_defaults(func=cmd_beam_open_loop)
 
@@ -776,7 +777,7 @@ def _add_beam_commands(sub, leaf) -> None:
     gains(q)
     max_pwm(q)
     q.add_argument("--band", type=positive_float, metavar="DEG",
-                   help="settling band around the target (default ±5 %% of the step, at least ±1°)")
+                   help="settling band around the target (default ±10 %% of the step, at least ±1°)")
     outputs(q)
     q.set_defaults(func=cmd_beam_pid)
 
@@ -794,7 +795,8 @@ def _add_beam_commands(sub, leaf) -> None:
                    help="softloop:// only: every gain set runs on a fresh bench with seed N (default: the "
                         "URL's bench, the one the calibration should come from)")
     max_pwm(q)
-    outputs(q, series=False)
+    outputs(q, "the grid (gains, per-signal and total errors, fitted error)",
+            "a PNG plot of measured against fitted error (Fig. 4.9)")
     q.set_defaults(func=cmd_beam_tune)
 
 
@@ -832,13 +834,18 @@ def _check_beam_outputs(args) -> None:
 
 def cmd_beam_calibrate(args, out: TextIO) -> int:
     from host.beam_calibration import calibrate
+    from host.beam_plot import plot_calibration
     _check_writable(args.out)
+    _check_beam_outputs(args)
     with _open_board(args) as board:
         cal = calibrate(board, repetitions=args.repetitions, seed=args.seed, settle_s=args.settle,
                         average_s=args.average, inputs=args.inputs, beam=args.beam, progress=_progress())
         port = board.name
     if args.out:
         cal.save(args.out)
+    title = f"EQ. 4.1 CALIBRATION: 95 % INTERVAL {cal.interval95_deg:.2f} DEG"
+    if _write_outputs(args, out, cal.csv_rows(), lambda p: plot_calibration(cal, p, title)):
+        return 0
     if args.json:
         _dump_json({"port": port, "file": args.out, **cal.as_dict()}, out)
         return 0
@@ -872,10 +879,12 @@ def _note_other_bench(cal, port: str) -> None:
 
 def cmd_beam_open_loop(args, out: TextIO) -> int:
     from host.beam_calibration import load_calibration
-    from host.beam_control import open_loop_report, run_open_loop
+    from host.beam_control import ONSET_DEG, open_loop_ramp_report, open_loop_report, run_open_loop
     from host.beam_plot import plot_trace
     if args.pwm > args.max_pwm:
         raise ValueError(f"PWM {args.pwm} is above the cap of {args.max_pwm} (--max-pwm)")
+    if args.ramp and args.band is not None:
+        raise UsageError("beam open-loop: --band goes with a step (a ramp does not settle)")
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration) if args.calibration else None
     with _open_board(args) as board:
@@ -888,7 +897,7 @@ def cmd_beam_open_loop(args, out: TextIO) -> int:
     title = f"open-loop PWM {kind} {args.pwm} on coil {args.coil.upper()}"
     if _write_outputs(args, out, trace.csv_rows(), lambda p: plot_trace(trace, p, title)):
         return 0
-    rep = open_loop_report(trace.t_s, trace.angle_deg, args.band)
+    rep = open_loop_ramp_report(trace) if args.ramp else open_loop_report(trace.t_s, trace.angle_deg, args.band)
     doc = {"port": port, "coil": args.coil, "pwm": args.pwm, "kind": kind, "duration_s": args.duration,
            "calibrated": cal is not None, **rep.as_dict(), **trace.power_summary(),
            "final_v1": trace.v1[-1] if len(trace) else None, "final_v2": trace.v2[-1] if len(trace) else None}
@@ -900,6 +909,15 @@ def cmd_beam_open_loop(args, out: TextIO) -> int:
     if cal is None:
         out.write("no --calibration: angles not computed; last gauge voltages "
                   f"V1 {doc['final_v1']:.5f} V, V2 {doc['final_v2']:.5f} V\n")
+    elif args.ramp:
+        _table(["quantity", "value"], [
+            ["angle at the end (°)", _fmt(rep.end_angle_deg, 2, True)],
+            ["largest angle (°)", _fmt(rep.peak_angle_deg, 2, True)],
+            ["began to move at (s)", _fmt(rep.onset_s, 2)],
+            ["... at PWM", _fmt(rep.onset_pwm, 0)],
+        ], out, align="lr")
+        out.write(f"\nbegan to move: {_pm(out)}{ONSET_DEG:g}° from the starting angle (the coil's activation "
+                  "threshold: 4.9's reason for ramps tracking worse than steps)\n")
     else:
         _table(["quantity", "value"], [
             ["final angle (°)", _fmt(rep.final_angle_deg, 2, True)],
@@ -973,9 +991,10 @@ def cmd_beam_pid(args, out: TextIO) -> int:
              ["tracking error, RMS (°)", _fmt(track["rms"], 2)],
              ["mean PWM coil A / B", f"{_fmt(doc['mean_pwm_a'], 1)} / {_fmt(doc['mean_pwm_b'], 1)}"]]
     _table(["quantity", "value"], rows, out, align="lr")
-    out.write(f"\nsettling: within {pm}{doc['settling_band_deg']:g}° of the target and staying there (default "
-              f"{pm}5 % of the step, at least {pm}1°; --band); steady-state error: target minus the mean angle "
-              "after settling; thesis closed-loop steps settled in 4.5-7.5 s\n")
+    if rep is not None:
+        out.write(f"\nsettling: within {pm}{doc['settling_band_deg']:g}° of the target and staying there (default "
+                  f"{pm}10 % of the step, at least {pm}1°; --band); steady-state error: target minus the mean angle "
+                  "after settling; thesis closed-loop steps settled in 4.5-7.5 s\n")
     return 0
 
 

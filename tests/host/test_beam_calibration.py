@@ -93,6 +93,10 @@ def test_fit_refusals():
         fit_calibration([0, 1, 2, 3], [1, 2, 3], [3, 2, 1, 0])
     with pytest.raises(ExperimentError, match="do not vary independently"):
         fit_calibration([0, 15, 30, 45], [2.5] * 4, [2.4] * 4)
+    rng = np.random.default_rng(1)
+    angles = [a for a in range(-60, 61, 15)] * 3
+    with pytest.raises(ExperimentError, match="do not follow the angle"):    # readings unrelated to the angles
+        fit_calibration(angles, 3.5 + 1e-4 * rng.standard_normal(27), 3.5 + 1e-4 * rng.standard_normal(27))
 
 
 def test_file_round_trip(tmp_path):
@@ -251,6 +255,19 @@ def test_calibrate_with_an_operator(bench):
     assert lines[-1].startswith("calibration readings done")
     assert person.set == order
     assert cal.n == 9 and all(p.scale_deg is None for p in cal.points)
+
+
+def test_an_operator_who_never_moves_the_beam_gets_no_calibration(bench):
+    """Enter pressed at every prompt with the beam left at rest: the gauges read noise, which eq. 4.1
+    would fit to a 'calibration' wider than the scale; it is refused instead."""
+    prompts = io.StringIO()
+    answers = io.StringIO("\n" * 27)
+    with pytest.raises(ExperimentError) as e:
+        calibrate(bench.board, OperatorPositioner(answers, prompts), repetitions=3, seed=0)
+    text = str(e.value)
+    assert "\n" not in text and text.startswith("the gauges do not follow the angle (eq. 4.1 explains ")
+    assert text.endswith("of its variance): was the beam at each angle when it was read?")
+    assert bench.pin_value(5) == bench.pin_value(6) == 0
 
 
 def test_operator_who_leaves(bench):

@@ -55,6 +55,7 @@ def run(capsys, *argv):
     (["beam", "open-loop", "--coil", "a", "--pwm", "256"], 2, "PWM must be 0..255"),
     (["beam", "open-loop", "--coil", "a", "--pwm", "100", "--max-pwm", "50"], 2, "above the cap of 50"),
     (["beam", "open-loop", "--coil", "a", "--duration", "0"], 2, "must be positive"),
+    (["beam", "open-loop", "--coil", "a", "--ramp", "--band", "2"], 2, "--band goes with a step"),
     (["beam", "calibrate", "--repetitions", "0"], 2, "at least 1"),
     (["beam", "calibrate", "--out", "/no/such/dir/c.json"], 2, "cannot write /no/such/dir/c.json"),
     (["beam", "tune", "--calibration", "CAL", "--jobs", "2"], 2, "one real bench: gain sets run one after the other"),

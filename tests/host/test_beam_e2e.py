@@ -108,6 +108,47 @@ def test_calibrate(capsys, calibration_file):
     assert "single inputs, V1 = AIN0, V2 = AIN1" in out
 
 
+def png_pixels(path) -> np.ndarray:
+    """The RGB pixels of a PNG as host/beam_plot.py writes it (8-bit RGB, filter 0 on every row)."""
+    import struct
+    import zlib
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    chunks, k = {}, 8
+    while k < len(data):
+        n, kind = struct.unpack(">I4s", data[k:k + 8])
+        chunks[kind] = chunks.get(kind, b"") + data[k + 8:k + 8 + n]
+        k += 12 + n
+    w, h = struct.unpack(">II", chunks[b"IHDR"][:8])
+    rows = np.frombuffer(zlib.decompress(chunks[b"IDAT"]), np.uint8).reshape(h, 1 + 3 * w)
+    assert (rows[:, 0] == 0).all()
+    return rows[:, 1:].reshape(h, w, 3)
+
+
+def test_calibrate_writes_its_points_as_csv_and_fig_4_7_as_png(capsys, tmp_path):
+    csv_path, png, out_path = tmp_path / "points.csv", tmp_path / "cal.png", tmp_path / "cal.json"
+    code, out, err = run(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1", "--seed", "2",
+                         "--out", str(out_path), "--csv", str(csv_path), "--plot", str(png))
+    assert code == 0, err
+    cal = load_calibration(out_path)
+    rows = list(csv.reader(csv_path.open()))
+    assert rows[0] == ["order", "angle_deg", "v1", "v2", "scale_deg", "fit_deg", "residual_deg"]
+    assert len(rows) == 1 + 9
+    for r, p in zip(rows[1:], cal.points):
+        assert int(r[0]) == p.order + 1 and float(r[1]) == p.angle_deg
+        assert float(r[2]) == pytest.approx(p.v1, abs=1e-6) and float(r[3]) == pytest.approx(p.v2, abs=1e-6)
+        assert float(r[6]) == pytest.approx(cal.angle_deg(p.v1, p.v2) - p.angle_deg, abs=1e-3)
+    px = png_pixels(png)
+    assert px.shape == (640, 720, 3)
+    blue = np.all(px == (31, 119, 180), axis=2)
+    assert blue.sum() > 9 * 30                                      # nine points of radius 4 ...
+    ys, xs = np.nonzero(blue[70:-60, 90:-30])                       # (below the legend)
+    assert np.corrcoef(xs, -ys)[0, 1] > 0.99                        # ... along the 1:1 line
+    code, out, err = run(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1", "--csv", "-")
+    assert code == 0 and out.splitlines()[0] == "order,angle_deg,v1,v2,scale_deg,fit_deg,residual_deg"
+    assert len(out.splitlines()) == 10                              # only the CSV on stdout
+
+
 def test_differential_inputs_from_calibrate_to_pid(capsys, tmp_path):
     path = tmp_path / "diff.json"
     doc = run_json(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1", "--inputs", "differential",
@@ -213,6 +254,27 @@ def test_open_loop_step_each_coil(capsys, calibration_file):
                  "--calibration", calibration_file)
     assert a["final_angle_deg"] > 5 and b["final_angle_deg"] < -5    # coil A → +θ, coil B → −θ
     assert a["mean_pwm_a"] == 30 and a["mean_pwm_b"] == 0
+
+
+def test_open_loop_ramp_reports_where_the_beam_began_to_move(capsys, calibration_file):
+    """4.9: the ramps track worse than the steps because of the coil's activation threshold; the
+    ramp's report says when, and at which PWM, the beam began to move (the report of a step, a
+    final angle and a settling time, means nothing for a ramp)."""
+    doc = run_json(capsys, "--port", PORT, "beam", "open-loop", "--coil", "a", "--pwm", "30", "--ramp",
+                   "--duration", "60", "--calibration", calibration_file)
+    assert doc["kind"] == "ramp" and "settling_time_s" not in doc
+    assert 5.0 < doc["onset_s"] < 55.0 and 3 <= doc["onset_pwm"] < 30
+    assert doc["onset_pwm"] == pytest.approx(30 * doc["onset_s"] / 60, abs=1)
+    assert doc["end_angle_deg"] > 5.0 and doc["peak_angle_deg"] >= doc["end_angle_deg"] - 0.5
+    code, out, err = run(capsys, "--port", PORT, "beam", "open-loop", "--coil", "a", "--pwm", "30", "--ramp",
+                         "--duration", "60", "--calibration", calibration_file)
+    assert code == 0 and "began to move at (s)" in out and "settling" not in out
+
+
+def test_a_ramp_too_short_to_hold_prints_no_settling(capsys, calibration_file):
+    code, out, err = run(capsys, "--port", PORT, "beam", "pid", "--calibration", calibration_file, "--ramp", "30",
+                         "--duration", "0.05")
+    assert code == 0 and "tracking error" in out and "settling" not in out
 
 
 def test_open_loop_ramp_csv_to_stdout(capsys):

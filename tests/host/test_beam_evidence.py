@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from host.beam_calibration import calibrate
-from host.beam_control import PAPER_GAINS, open_loop_report, run_closed_loop, run_open_loop, step_report
+from host.beam_control import (CLOSED_LOOP_BAND_FRACTION, PAPER_GAINS, open_loop_report, run_closed_loop,
+                               run_open_loop, step_report)
 from host.beam_references import ramp, step
 from host.firmata import Firmata
 
@@ -33,11 +34,9 @@ def cool_down(board, seconds=30.0):
     run_open_loop(board, "a", 0, seconds)
 
 
-#: settling band for the closed-loop steps: ±10 % of the step. The thesis gives none; its Fig. 4.10
-#: (from which 4.9 reads 4.5-7.5 s) shows an 11-point moving average of three trials with a 95 %
-#: band several degrees wide, and the SMA's activation threshold leaves a limit cycle of about a
-#: degree around the target that a ±5 % band (±1.5° at 30°) would never admit.
-BAND_FRACTION = 0.10
+#: settling band for the closed-loop steps: the controller's default, ±10 % of the step (why:
+#: host/beam_control.py, CLOSED_LOOP_BAND_FRACTION)
+BAND_FRACTION = CLOSED_LOOP_BAND_FRACTION
 
 
 def energy_j(board, name):
