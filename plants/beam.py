@@ -110,16 +110,17 @@ What this does to the calibration of sect. 4.6 (host/beam_calibration.py through
   and no longer oscillates more than the others (tests/host/test_beam_evidence.py; these three
   closed-loop figures were measured before the coils' de-twinning of plants/sma.py). So the jig is
   taken to clamp right next to the moving bracket (its position is not in the seed).
-- The intervals (95 % prediction half-widths) come out at 0.18-0.28 / 0.27-0.37 / 0.24-0.33 deg
+- The intervals (95 % prediction half-widths) come out at 0.18-0.29 / 0.33-0.43 / 0.24-0.33 deg
   (prismatic / non-prismatic / non-homogeneous, random orders 0-3 through the rig), against
   0.014-0.029 deg with the jig on the span itself (``jig_free_length_m`` 10 um: the gauges and the ADC
-  alone); orders 0 and 1 give 0.7-1.4 / 1.2-1.7 / 1.0-1.4 deg at 10 mm, 1.2-2.7 / 2.4-3.3 / 1.7-2.6 at
-  20 mm and 2.4-4.4 / 2.5-4.7 / 2.7-4.4 at 40 mm. Sect. 4.6 reports 10.6 / 5.13 / 7.53 deg: larger, and
+  alone); orders 0 and 1 gave 0.7-1.4 / 1.2-1.7 / 1.0-1.4 deg at 10 mm, 1.2-2.7 / 2.4-3.3 / 1.7-2.6 at
+  20 mm and 2.4-4.4 / 2.5-4.7 / 2.7-4.4 at 40 mm (with the 1 mN m kink of the table below). Sect. 4.6 reports 10.6 / 5.13 / 7.53 deg: larger, and
   ranked the other way round.
 
 Where the scatter comes from (orders 0 and 1 through the rig, with one source at a time switched off
 in a scratch copy of the model or left alone with all others off; "outside elastic" has all five
-off; de-twinning off means critical stresses out of reach, so the cold coils are elastic)::
+off; de-twinning off means critical stresses out of reach, so the cold coils are elastic; measured
+with the non-prismatic kink at 1 mN m, before it was raised to 2.15 mN m, which gives the last row)::
 
                                prismatic     non-prismatic   non-homogeneous
     all sources                0.18  0.28    0.27  0.37      0.24  0.33
@@ -132,13 +133,14 @@ off; de-twinning off means critical stresses out of reach, so the cold coils are
     kink alone                 0.03  0.03    0.08  0.08      0.05  0.05
     pad friction alone         0.03  0.04    0.04  0.04      0.07  0.07
     outside elastic            0.03  0.03    0.02  0.02      0.05  0.05
+    all sources, kink 2.15     0.18  0.29    0.33  0.43      0.24  0.33
 
 Under the jig, ``theta_jig = theta + M / k_o`` for the held span: any history-dependent torque ``M``
 on the span shows in the scale angle as ``M / k_o`` against the same gauge reading, and ``k_o`` (the
 2 mm of Smooth-Sil bone) is the same on all three beams, so the beams rank as their history torques
 do. The cold coils' de-twinning dominates all three (the plateau's ~0.07 N spread at the 30 mm horns,
 ~2 mN m) and is nearly the same on each (their chord geometry ranks it P < NP < NH by 20-40 %). The
-non-prismatic beam comes out largest because its kink (below) adds a fixed 1 mN m step in the held
+non-prismatic beam comes out largest because its kink (below) adds a fixed 2.15 mN m step in the held
 torque at |theta| = 26-34 deg that eq. 4.1's straight line cannot follow. The one source ranked as in
 4.6 is the span's creep, ``k_1`` = 1.14 / 0.70 / 0.76 mN m/rad: the all-Smooth-Sil prismatic span is
 the stiffest, and the Dragon Skin joint creeping twice as much lifts the non-homogeneous beam above
@@ -217,9 +219,13 @@ Why these terms:
   of the same shape "reobtained a good response" (sect. 4.8). No mechanism the text gives makes the
   stiff narrowed joint less stable than the soft one of the same shape (a buckling load scales with
   ``E I``), so this term is phenomenological: around ``kink_angle_rad`` (30 deg, the seed's step
-  targets) the joint's restoring moment drops by ``kink_moment_drop_nm`` (1 mN m) over
+  targets) the joint's restoring moment drops by ``kink_moment_drop_nm`` (2.15 mN m) over
   ``kink_width_rad`` (8 deg, a smooth step): a band of negative joint stiffness that the beam jumps
-  across and a controller cannot hold a target in. The other two beams have no such term.
+  across and a controller cannot hold a target in. The drop is set by what 4.8 describes: under its
+  optimal PID (kp 15, ki 0.4, kd 0.1) the beam hunts about a +-30 deg target (a standard deviation of
+  0.94-0.97 deg, 2.5-3.2 deg peak to peak, on five rig seeds) and still settles within +-10 % in 6.3 /
+  7.3-7.4 s (the thesis's 4.5-7.5 s). At 2.0 mN m it holds +30 deg still (0.19 deg); from 2.3 the hunt
+  leaves the +-10 % band at -30 deg, and at 3 it swings +-6 deg. The other two beams have no such term.
 - *Friction*: Coulomb torque of the PTFE pads (sect. 4.5.1), with sticking below the static friction
   near rest (Karnopp's zero-velocity band). It acts on the span angle (the pads are under the moving
   sensor bracket) whether the beam is free or held, so a held span stops within
@@ -407,8 +413,8 @@ class BeamParams:
     """Angular width over which the joint's restoring moment drops."""
 
     kink_moment_drop_nm: float = 0.0
-    """Drop of the restoring moment beyond the kink (0 = no snap-through; 1 mN m for the non-prismatic
-    preset: the joint's own moment-angle slope is then -6 mN m/rad at the centre)."""
+    """Drop of the restoring moment beyond the kink (0 = no snap-through; 2.15 mN m for the non-prismatic
+    preset: the joint's own moment-angle slope is then -18 mN m/rad at the centre)."""
 
     coil: CoilParams = field(default_factory=CoilParams)
     """Both coils (identical, sect. 4.7)."""
@@ -926,7 +932,7 @@ _JOINTED: dict[str, Any] = dict(joint_length_m=0.008, joint_width_m=0.005)
 BEAMS: dict[str, BeamParams] = {
     "prismatic": BeamParams(name="prismatic"),
     "nonprismatic": BeamParams(name="nonprismatic", joint_modulus_pa=SMOOTH_SIL_935_PA, **_JOINTED,
-                               kink_moment_drop_nm=1.0e-3),
+                               kink_moment_drop_nm=2.15e-3),
     "nonhomogeneous": BeamParams(name="nonhomogeneous", joint_modulus_pa=DRAGON_SKIN_10_SLOW_PA, **_JOINTED,
                                  joint_creep_fraction=DRAGON_SKIN_10_SLOW_CREEP_FRACTION),
 }

@@ -188,7 +188,10 @@ def test_the_step_size_costs_little_against_millisecond_steps(monkeypatch):
     coarse = trajectory()
     monkeypatch.setattr(bl, "MAX_STEP_NS", 1 * MS)
     fine = trajectory()
-    # under 1.5 deg: the worst instant is the swing through zero (~35 deg/s: the cold antagonist gives
-    # on its de-twinning plateau, plants/sma.py), where the 10 ms steps' first-order lag shows
-    assert max(abs(a - b) for a, b in zip(coarse, fine)) < 1.5
+    # under 2.5 deg: the worst instants are the fast swings (~35 deg/s through zero: the cold antagonist
+    # gives on its de-twinning plateau, plants/sma.py) into the narrowed joint's snap band at 26-34 deg
+    # (plants/beam.py), where the 10 ms steps' first-order lag shows as where the swing stops (2.0 deg;
+    # 2 ms steps are within 0.26 deg). Closed loop the hunting in that band is the same at 1, 2 and
+    # 10 ms (SD 0.95-1.0 deg about +-30 deg targets).
+    assert max(abs(a - b) for a, b in zip(coarse, fine)) < 2.5
     assert max(fine) > 20 and min(fine) < -10          # the run does swing both ways

@@ -10,13 +10,14 @@ pads' friction and the elastomer's creep leave it (plants/beam.py, "The outside 
 
 What the thesis reports (sect. 4.6): 95 % intervals of 10.6 deg (prismatic), 5.13 deg (non-prismatic)
 and 7.53 deg (non-homogeneous). The structure, with its estimated friction and creep and the jig
-clamping next to the moving bracket, gives 0.18-0.28 / 0.27-0.37 / 0.24-0.33 deg over orders 0-3
-(0.175 / 0.265 / 0.238 for order 0, 0.284 / 0.366 / 0.331 for order 1): prismatic < non-homogeneous <
+clamping next to the moving bracket, gives 0.18-0.29 / 0.33-0.43 / 0.24-0.33 deg over orders 0-3
+(0.175 / 0.334 / 0.238 for order 0, 0.287 / 0.428 / 0.330 for order 1): prismatic < non-homogeneous <
 non-prismatic, the non-prismatic beam largest where the thesis has it smallest. Measured one source
 at a time (plants/beam.py, "Where the scatter comes from"): the cold coils' de-twinning dominates all
 three (0.22-0.35 deg alone, nearly the same on each), the non-prismatic beam's kink adds a systematic
-step eq. 4.1 cannot fit (0.08 deg alone against 0.02-0.05), and the one source ranked as in 4.6, the
-span's creep (non-prismatic < non-homogeneous < prismatic alone), is a third of the outside's creep
+step eq. 4.1 cannot fit (0.08 deg alone against 0.02-0.05 at half its present size; at its present size,
+set by the beam's hunting under PID, it lifts the beam's intervals by 0.06 deg), and the one source
+ranked as in 4.6, the span's creep (non-prismatic < non-homogeneous < prismatic alone), is a third of the outside's creep
 and a fifth of the de-twinning. Localization ranks the non-homogeneous beam best, so no physically
 grounded mechanism found gives 4.6's order; two strict xfails record the two gaps, the sizes and the
 order. Of 4.6's order only "prismatic about twice non-prismatic" is statistically significant with 27
@@ -69,7 +70,7 @@ def test_another_order_gives_a_different_but_similar_interval(beam):
 
 
 @pytest.mark.xfail(strict=True, reason="sizes: the structure (outside compliance under the jig, pad friction "
-                   "and creep at their estimates, the coils' de-twinning) gives 0.18-0.37 deg, not sect. 4.6's "
+                   "and creep at their estimates, the coils' de-twinning) gives 0.18-0.43 deg, not sect. 4.6's "
                    "5-11 deg; thesis-sized scatter needs history torques of the order of the elastic ones, or a "
                    "compliant hold whose free-use over-read breaks the calibrated loop (plants/beam.py, 'The "
                    "outside and the jig')")
@@ -79,7 +80,7 @@ def test_thesis_interval_sizes():
         assert abs(got[beam] - want) <= 0.35 * want, got
 
 
-@pytest.mark.xfail(strict=True, reason="order: 0.175 / 0.265 / 0.238 deg (P / NP / NH): the coils' "
+@pytest.mark.xfail(strict=True, reason="order: 0.175 / 0.334 / 0.238 deg (P / NP / NH): the coils' "
                    "de-twinning (nearly beam-independent) dominates, the kink adds a systematic step to the "
                    "non-prismatic beam, and span creep, the one source ranked as 4.6, is a fifth of it; "
                    "localization ranks the non-homogeneous beam best (plants/beam.py, 'Where the scatter "

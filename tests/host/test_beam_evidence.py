@@ -80,7 +80,8 @@ def test_open_loop_ramp_tracks_worse_than_the_step(bench):
 @pytest.mark.parametrize("target", [30.0, -30.0])
 def test_closed_loop_steps_settle_within_the_thesis_range(bench, target):
     """Each step from rest on a fresh bench of the same beam, with the module bench's calibration
-    and the host's default current cap (SAFE_MAX_PWM: 7.3 / 6.6 / 6.2 s; at 0.7 A 5.3 / 4.8 / 4.6 s)
+    and the host's default current cap (SAFE_MAX_PWM: 7.3 / 6.5 / 6.2 s; at 0.7 A the prismatic and
+    non-homogeneous beams take 5.3 / 4.6 s and the non-prismatic one hunts outside the band)
     (same rig and seed, so the same gauges): a de-twinned coil keeps the stretch of earlier runs
     (sect. 4.8: the beam "did not return to 0°"), so a bench that has run before would start each
     step from wherever its history left it, and the figure would depend on the tests' order."""
@@ -107,27 +108,37 @@ def test_closed_loop_ramp_is_tracked(bench):
 
 @pytest.fixture(scope="module")
 def holds():
-    """Each beam held at +30° for 30 s under its optimal PID: the angle's spread over the last
-    15 s and the electrical energy the coils took."""
+    """Each beam held at +30° and at -30° for 30 s under its optimal PID (from a cooled beam): the
+    angle's spread over the last 15 s and the electrical energy the coils took, by target."""
     spread, energy = {}, {}
     for name in BEAMS:
         with Firmata.open(f"softloop://sma-{name}", timeout_s=10) as board:
             cal = calibrate(board)
-            cool_down(board)
-            e0 = energy_j(board, name)
-            tr = run_closed_loop(board, cal, step(30.0, 30.0), PAPER_GAINS[name])
-            t, y = tr.array("t_s"), tr.array("angle_deg")
-            spread[name] = float(np.std(y[t >= 15.0]))
-            energy[name] = energy_j(board, name) - e0
+            for target in (30.0, -30.0):
+                cool_down(board)
+                e0 = energy_j(board, name)
+                tr = run_closed_loop(board, cal, step(target, 30.0), PAPER_GAINS[name])
+                t, y = tr.array("t_s"), tr.array("angle_deg")
+                spread[name, target] = float(np.std(y[t >= 15.0]))
+                energy[name, target] = energy_j(board, name) - e0
+    print("hold spread (deg):", {k: round(v, 3) for k, v in spread.items()})
+    print("hold energy (J):", {k: round(v, 1) for k, v in energy.items()})
     return spread, energy
 
 
-def test_non_prismatic_oscillates_most(holds):
+@pytest.mark.parametrize("target", [30.0, -30.0])
+def test_non_prismatic_oscillates_most(holds, target):
+    """4.8: the non-prismatic beam "oscillated around the desired angle rather than being able to
+    maintain position as in the case of a prismatic beam"; the non-homogeneous one "closely matched"
+    the prismatic. Measured 2026-12-24: a standard deviation of 0.94-0.97° over the hold's last 15 s
+    (the snap band of the narrowed joint: plants/beam.py), against 0.08° and 0.02-0.05°."""
     spread, _ = holds
-    assert spread["nonprismatic"] > max(spread["prismatic"], spread["nonhomogeneous"]), spread
+    others = max(spread["prismatic", target], spread["nonhomogeneous", target])
+    assert spread["nonprismatic", target] > 0.5 and spread["nonprismatic", target] > 4 * others, spread
 
 
-def test_non_homogeneous_needs_less_power_than_prismatic(holds):
+@pytest.mark.parametrize("target", [30.0, -30.0])
+def test_non_homogeneous_needs_less_power_than_prismatic(holds, target):
     _, energy = holds
     assert all(math.isfinite(v) and v > 0 for v in energy.values())
-    assert energy["nonhomogeneous"] < energy["prismatic"], energy
+    assert energy["nonhomogeneous", target] < energy["prismatic", target], energy
