@@ -1288,9 +1288,14 @@ def cmd_skin_track(args, out: TextIO) -> int:
         port = board.name
     kind = "generalized" if kb is not None else "learned"
     title = f"{args.controller.upper()} {args.trajectory.upper()}"
-    if _write_outputs(args, out, res.csv_rows(), lambda p: plot_track(res, p, title)):
-        return 0
     reports = res.report(args.band)
+    notes = [f"skin {r['skin']}: desired states beyond reach: pressures clamped at {args.max_psi:g} psi on "
+             + ", ".join(f"actuator {i} for {v:.1f} s" for i, v in r["clamped_s"].items())
+             for r in reports if r["clamped_s"]] + res.events
+    if _write_outputs(args, out, res.csv_rows(), lambda p: plot_track(res, p, title)):
+        for note in notes:                         # stdout is the CSV's: what it cannot say goes to stderr
+            print(f"{PROG}: note: {note}", file=sys.stderr)
+        return 0
     doc = {"port": port, "trajectory": args.trajectory, "controller": args.controller, "duration_s": ref.duration_s,
            "kb_model": None if args.controller == "feedback" else kind,
            "kb_kn_mm2": {str(k): (None if v is None else v * 1e3) for k, v in res.kb_n_m2.items()},
@@ -1315,12 +1320,8 @@ def cmd_skin_track(args, out: TextIO) -> int:
         out.write(f"skin {r['skin']}: average error per second (1/m), from t = 0 s:\n")
         for k in range(0, len(per_s), 10):
             out.write(f"  {k:3d} s: " + " ".join(f"{v:5.2f}" for v in per_s[k:k + 10]) + "\n")
-    for r in reports:
-        if r["clamped_s"]:
-            out.write(f"skin {r['skin']}: desired states beyond reach: pressures clamped at {args.max_psi:g} psi on "
-                      + ", ".join(f"actuator {i} for {v:.1f} s" for i, v in r["clamped_s"].items()) + "\n")
-    for e in res.events:
-        out.write(f"note: {e}\n")
+    for note in notes:
+        out.write(f"note: {note}\n")
     out.write(f"settling: error within {_pm(out)}{reports[0]['settling_band_per_m']:.2f} 1/m of the reference and "
               "staying there (thesis Table 7.2: feedforward 0.4, feedback 1.9-2.1, combined 1.0 s)\n")
     return 0

@@ -372,24 +372,42 @@ def _prepare(skins: Sequence[Skin]) -> None:
             sensor.reset()
 
 
-class _LostBoards:
-    """The boards that stopped answering during a run, each named once (through `progress`)."""
+#: a board whose readings have been rejected (saturated, zero) this long is named in the run's events
+REJECTED_NOTE_S = 1.0
+
+
+class _BoardFaults:
+    """The boards that stopped answering during a run, and those whose readings were rejected for
+    REJECTED_NOTE_S on end (never fed to the controller), each named once (through `progress`)."""
 
     def __init__(self, skins: Sequence[Skin], progress: Callable[[str], None]):
         self.skins, self.progress = skins, progress
         self.events: list[str] = []
-        self.addresses: list[int] = []
+        self.addresses: list[int] = []              # stopped answering
+        self._rejected_since: dict[int, float] = {}
+        self._rejected_named: set[int] = set()
 
     def skin_of(self, address: int) -> Skin:
         return next(s for s in self.skins if address in s.layout.boards)
 
-    def note(self, t: float, missing: Iterable[int]) -> None:
-        for a in missing:
-            if a not in self.addresses:
-                self.addresses.append(a)
-                msg = f"{self.skin_of(a).sensors[a].label} stopped answering at t = {t:.2f} s"
-                self.events.append(msg)
-                self.progress(msg)
+    def _event(self, msg: str) -> None:
+        self.events.append(msg)
+        self.progress(msg)
+
+    def note(self, t: float, frame: Any) -> None:
+        for a, r in frame.readings.items():
+            if r.status == "no answer":
+                if a not in self.addresses:
+                    self.addresses.append(a)
+                    self._event(f"{self.skin_of(a).sensors[a].label} stopped answering at t = {t:.2f} s")
+            elif r.ok:
+                self._rejected_since.pop(a, None)
+            else:
+                since = self._rejected_since.setdefault(a, t)
+                if t - since >= REJECTED_NOTE_S - 1e-9 and a not in self._rejected_named:
+                    self._rejected_named.add(a)
+                    self._event(f"{self.skin_of(a).sensors[a].label}: readings rejected ({r.status}, raw "
+                                f"{r.raw}) since t = {since:.2f} s, not used")
 
     def names(self, skin: Skin) -> list[str]:
         return [skin.sensors[a].name for a in self.addresses if a in skin.layout.boards]
@@ -397,12 +415,16 @@ class _LostBoards:
 
 def _estimate(skin: Skin, estimator: Estimator, frame: Any, t: float) -> State:
     """The skin's state from a frame; :class:`ControlStopped` naming the boards that are not answering
-    when eq. 6.2 has no sensor left on an axis."""
+    or whose readings were rejected (and why) when eq. 6.2 has no sensor left on an axis."""
     try:
         return estimator.estimate(frame_lengths(frame, skin, skin.calibration))
     except EstimationError as exc:
         missing = [skin.sensors[a].name for a in frame.missing if a in skin.layout.vertical]
-        why = f"{', '.join(missing)} not answering: " if missing else ""
+        rejected = [f"{skin.sensors[a].name} {r.status}" for a, r in frame.readings.items()
+                    if a in skin.layout.vertical and not r.ok and r.status != "no answer"]
+        parts = ([f"{', '.join(missing)} not answering"] if missing else []) + \
+                ([f"{', '.join(rejected)} (readings rejected)"] if rejected else [])
+        why = "".join(f"{p}: " for p in parts)
         raise ControlStopped(f"skin {skin.number} at t = {t:.2f} s: {why}{exc}") from None
 
 
@@ -438,7 +460,7 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
     traces = [SegmentTrace(s.number) for s in skins]
     result = TrackResult(controller, refs[0], traces, {s.number: c.kb_n_m2 for s, c in zip(skins, ctrls)},
                          max_psi)
-    lost = _LostBoards(skins, progress)
+    lost = _BoardFaults(skins, progress)
     duration = max(r.duration_s for r in refs)
     with _venting(skins, "control"):
         _prepare(skins)
@@ -448,7 +470,7 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
             for t, frame in stream.timed_frames(duration):
                 dt = 0.0 if t_prev is None else t - t_prev
                 t_prev = t
-                lost.note(t, frame.missing)
+                lost.note(t, frame)
                 truths = _camera_truth(camera, len(skins)) if camera is not None else None
                 for k, (s, c, tr) in enumerate(zip(skins, ctrls, traces)):
                     kxd, kyd = c.reference(t)
@@ -494,7 +516,7 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
             if not (MIN_PSI <= p <= MAX_PSI):
                 raise ValueError(f"pressure {p:g} psi is outside {MIN_PSI:g}-{MAX_PSI:g} psi")
     camera = (instruments_of(firmata) or {}).get("camera") if truth else None
-    lost = _LostBoards(skins, progress)
+    lost = _BoardFaults(skins, progress)
     with _venting(skins, "estimate"):
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
@@ -505,13 +527,13 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
             frames = stream.frames_for(settle_s)
             t0 = frames[0].t_s
             for fr in frames:
-                lost.note(fr.t_s - t0, fr.missing)
+                lost.note(fr.t_s - t0, fr)
             ests = {s.number: s.calibration.estimator() for s in skins}
             states: dict[int, list[State]] = {s.number: [] for s in skins}
             truths: dict[int, list[tuple[float, float]]] = {s.number: [] for s in skins}
             for fr in stream.frames_for(average_s):
                 t = fr.t_s - t0
-                lost.note(t, fr.missing)
+                lost.note(t, fr)
                 tr = _camera_truth(camera, len(skins)) if camera is not None else None
                 for k, s in enumerate(skins):
                     states[s.number].append(_estimate(s, ests[s.number], fr, t))

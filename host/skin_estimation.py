@@ -23,9 +23,12 @@ it answered) and its length lies inside the calibrated range widened by `range_m
 shortens: there the sensor may buckle). Per axis:
 
 - both sensors usable and neither slack: eq. 6.1 (both);
-- otherwise the usable sensors that are not slack, by eq. 6.2 / 7.1 (the stretched side);
-- if both usable sensors of an axis are slack, or only one sensor is usable at all, that one is
-  used (eq. 6.2 allows a single sensor per axis) and the estimate is marked *degraded*;
+- otherwise the usable sensors that are not slack, by eq. 6.2 / 7.1 (the stretched side; one
+  sensor missing while the other is taut is the same case: eq. 6.2 allows a single sensor per axis);
+- if the only usable sensors of an axis are slack, they are used all the same and the estimate is
+  marked *degraded*: both, by eq. 6.1, when both are (the segment shortened as a whole, as when
+  opposing actuators pull together: the difference cancels the common shortening, where one of
+  them alone would read it as a bend); the one, by eq. 6.2, when only one sensor is usable;
 - no usable sensor on an axis: the state cannot be estimated (:class:`EstimationError`).
 
 Corrective offset (7.4.1: "the state estimation predicted by the sensors required a corrective
@@ -211,7 +214,7 @@ class Estimator:
             if taut:
                 chosen = taut
             elif cand:
-                chosen = cand[:1] if len(cand) == 1 else [plus]
+                chosen = cand
                 degraded = True
                 for i in chosen:
                     excluded.pop(i, None)

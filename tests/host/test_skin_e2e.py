@@ -83,6 +83,15 @@ def test_state_estimation_over_table_7_1(dragon):
     assert max(errors) <= 1.0
 
 
+def test_opposing_actuators_pulling_together_are_no_bend(dragon):
+    """All four at 15 psi shorten the segment with every vertical sensor slack: eq. 6.1 on each pair
+    cancels the common shortening (one sensor alone read 4.4 1/m of bend that was not there)."""
+    from host.skin_control import hold_pressures
+    (d,) = hold_pressures(dragon.board, dragon.skins, [[15.0, 15.0, 15.0, 15.0]])
+    assert d["degraded"] and d["sensors"] == "x:2,4 y:1,3"
+    assert d["error_per_m"] <= 0.7, d
+
+
 def test_learned_stiffness_order_and_dragon_skin(dragon, smooth):
     kb_d = dragon.learned[0].kb_kn_mm2
     kb_s = smooth.learned[0].kb_kn_mm2
@@ -110,6 +119,18 @@ def test_two_segments_the_bottom_learns_a_stiffer_segment_than_alone(smooth):
               f"Smooth-Sil alone {alone:.0f}")
         assert bottom.kb_kn_mm2 > 1.1 * alone
         assert top.kb_kn_mm2 < bottom.kb_kn_mm2    # Dragon Skin is the softer segment
+        # 7.4.3: one controller per segment, each on its own skin's four regulators
+        from host.skin_control import track
+        from host.skin_references import step
+        res = track(two.board, two.skins, step(0.8, 0.0, 6.0, 1.0), "combined", truth=True)
+        reports = res.report()
+        print("skin-2seg combined step:", [(r["skin"], round(r["mean_error_per_m"], 3), r["settling_time_s"])
+                                          for r in reports])
+        assert [r["skin"] for r in reports] == [1, 2]
+        for r, seg in zip(reports, res.segments):
+            assert r["settling_time_s"] < 3.0 and r["mean_true_error_per_m"] < 0.4, r
+            assert seg.kx[-1] == pytest.approx(0.8, abs=0.2) and abs(seg.ky[-1]) < 0.2
+            assert max(p[3] for p in seg.p) > 5.0 and max(p[1] for p in seg.p) == 0.0   # actuator 4 bends +κx
     finally:
         two.close()
 
@@ -262,6 +283,62 @@ def test_losing_both_sensors_of_an_axis_stops_and_vents(dragon):
     assert "actuators vented" in text
 
 
+def _wetted(rig, addresses, farads=1e-9):
+    """A board's sensor shorted by a drop of water (1 nF across it): its count saturates at 65535."""
+    boards = [_board_target(rig, a) for a in addresses]
+    before = [b.stray_farads for b in boards]
+
+    def wet():
+        for b in boards:
+            b.stray_farads = farads
+
+    def dry():
+        for b, f in zip(boards, before):
+            b.stray_farads = f
+    return wet, dry
+
+
+def test_a_saturating_board_is_named_and_not_fed_to_the_controller(dragon):
+    from bus.clock import S
+    from host.skin_control import track
+    from host.skin_references import step
+    dragon.learned
+    rig = dragon.board.port.rig
+    wet, dry = _wetted(rig, [23])                          # vertical sensor 4: the compressed side of +κx
+    rig.sim.call_at(rig.sim.now + 3 * S, wet)
+    said = []
+    try:
+        res = track(dragon.board, dragon.skins, step(1.0, 0.0, 6.0, 1.0), "combined", progress=said.append)
+    finally:
+        dry()
+    [event] = [e for e in res.events if "vertical sensor 4 of skin 1" in e]
+    assert event.startswith("vertical sensor 4 of skin 1 (capacitive board at I2C address 23 (0x17)): readings "
+                            "rejected (saturated, raw 65535) since t = ") and event.endswith(" s, not used")
+    assert said == [event]
+    s = res.segments[0]
+    assert len(s) >= 55 and s.sensors[-1].startswith("x:2 ")        # sensor 2 alone from then on
+    assert res.report()[0]["mean_error_per_m"] < 0.5
+
+
+def test_both_sensors_of_an_axis_saturating_stops_and_says_so(dragon):
+    from bus.clock import S
+    from host.skin_control import ControlStopped, track
+    from host.skin_references import step
+    dragon.learned
+    rig = dragon.board.port.rig
+    wet, dry = _wetted(rig, [21, 23])
+    rig.sim.call_at(rig.sim.now + 3 * S, wet)
+    try:
+        with pytest.raises(ControlStopped) as e:
+            track(dragon.board, dragon.skins, step(1.0, 0.0, 6.0, 1.0), "combined")
+    finally:
+        dry()
+    text = str(e.value)
+    assert "\n" not in text
+    assert "vertical sensor 2 of skin 1 saturated, vertical sensor 4 of skin 1 saturated (readings rejected): " in text
+    assert "κx cannot be estimated" in text and text.endswith("actuators vented, control stopped")
+
+
 def test_cli_calibrate_learn_track(tmp_path, capsys):
     from host.cli import main
     cal = tmp_path / "skin.json"
@@ -279,6 +356,18 @@ def test_cli_calibrate_learn_track(tmp_path, capsys):
     assert (tmp_path / "t.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "t.csv").read_text().startswith("time_s,kxd_1")
     assert "note:" not in capsys.readouterr().err            # the bench it was calibrated on
+    # beyond reach (one actuator at 25 psi bends Smooth-Sil to ~1.4 1/m): the CLI says so, on stderr
+    # when the CSV has stdout
+    argv = ["--port", url, "skin", "track", "--calibration", str(cal), "--trajectory", "step", "--kappa", "3",
+            "--controller", "feedforward", "--duration", "3"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "note: skin 1: desired states beyond reach: pressures clamped at 25 psi on actuator 4 for " in out
+    assert main(argv + ["--csv", "-"]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("time_s,kxd_1") and "note" not in out
+    assert err.startswith("softloop: note: skin 1: desired states beyond reach: pressures clamped at 25 psi on "
+                          "actuator 4 for "), err
     # on another bench the run goes ahead, with one line that says so
     assert main(["--port", "softloop://skin-2seg", "--json", "skin", "estimate", "--calibration", str(cal),
                  "--pressures=0,0,0,0", "--settle", "0.5", "--average", "0.5"]) == 0

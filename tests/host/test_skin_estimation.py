@@ -61,6 +61,19 @@ def test_corrective_offset():
     assert (s.kx_raw, s.kx) == pytest.approx((2.0, 3.5))
 
 
+def test_both_sensors_of_an_axis_slack_use_both():
+    """Opposing actuators pulling together shorten the segment: both sensors of an axis slack by the
+    same 3 mm are no bend (eq. 6.1's difference), where either alone (eq. 6.2) would read -1.6 1/m;
+    a bend on top of the shortening shows as the difference."""
+    est = Estimator((0.1,) * 4, R, offset=0.0)
+    s = est.estimate([0.097] * 4)
+    assert (s.kx, s.ky) == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert s.used == {"x": (2, 4), "y": (1, 3)} and s.equations == {"x": "6.1", "y": "6.1"} and s.degraded
+    s = est.estimate([0.097, 0.0985, 0.097, 0.0955])
+    assert s.kx == pytest.approx(kappa_two_sensors(0.0985, 0.0955, 0.1, R)) and s.ky == pytest.approx(0.0)
+    assert s.kx == pytest.approx(0.003 / (2 * 0.1 * R))
+
+
 def test_missing_and_out_of_range_sensors():
     est = Estimator((0.1,) * 4, R, offset=0.0, ranges=((0.095, 0.12),) * 4)
     # sensor 2 lost; sensor 4 is the only one left on x, slack but used (eq. 6.2 allows it): degraded
