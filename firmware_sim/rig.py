@@ -260,6 +260,8 @@ def _field(table: dict, key: str, kind: type, default: Any, loc: _Locator, tname
 
 def _apply_overrides(cfg: dict, overrides: dict[str, str]) -> None:
     for key, text in overrides.items():
+        if not text.strip():   # `?material=`: not "the default", which leaving it out already says
+            raise RigError(f"override {key}: no value given")
         if key == "seed" or key in TOP:
             cfg[key] = _parse_override(text, TOP[key][0], key)
             continue

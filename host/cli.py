@@ -1108,11 +1108,11 @@ def _add_skin_commands(sub, leaf) -> None:
     q.add_argument("--duration", type=positive_float, metavar="S", help="seconds (default: step 10, others 40)")
     q.add_argument("--kappa", type=nonnegative_float, metavar="PER_M",
                    help="step curvature (default 1) or largest spiral curvature (default 4)")
-    q.add_argument("--phi", type=_number, default=0.0, metavar="DEG", help="step direction (default 0°: +kappa_x)")
+    q.add_argument("--phi", type=_number, metavar="DEG", help="step direction (default 0°: +kappa_x)")
     q.add_argument("--max-psi", type=positive_float, default=25.0, metavar="PSI",
                    help="pressure limit; set points beyond it are clamped and reported (default 25)")
     q.add_argument("--band", type=positive_float, metavar="PER_M",
-                   help="settling band (default 10 %% of the step, at least 0.3 1/m)")
+                   help="step: settling band (default 10 %% of the step, at least 0.3 1/m)")
     q.add_argument("--truth", action="store_true", help="also record the rig camera's state (emulated rigs)")
     outputs(q)
     q.set_defaults(func=cmd_skin_track)
@@ -1262,6 +1262,11 @@ def cmd_skin_track(args, out: TextIO) -> int:
         raise UsageError("skin track: --learn is for the feedforward and combined controllers")
     if args.learn and args.kb is not None:
         raise UsageError("skin track: give --kb (a generalized model) or --learn, not both")
+    if args.trajectory != "step":
+        for given, option in ((args.phi, "--phi"), (args.band, "--band")):
+            if given is not None:
+                raise UsageError(f"skin track: {option} goes with --trajectory step (a {args.trajectory} has no "
+                                 "step direction and no settling)")
     if args.max_psi > 30:
         raise ValueError(f"--max-psi {args.max_psi:g} is above the regulator sensor's 30 psi")
     _check_writable(args.csv)
@@ -1269,7 +1274,7 @@ def cmd_skin_track(args, out: TextIO) -> int:
     if args.csv == "-" and args.json:
         raise UsageError("skin track: --json and --csv - both want stdout; give --csv a file name")
     cal = load_calibration(args.calibration)
-    ref = by_name(args.trajectory, duration_s=args.duration, kappa=args.kappa, phi_rad=math.radians(args.phi),
+    ref = by_name(args.trajectory, duration_s=args.duration, kappa=args.kappa, phi_rad=math.radians(args.phi or 0.0),
                   l_seg=cal.skins[0].l_seg_m if math.isfinite(cal.skins[0].l_seg_m) else 0.1)
     kb = kn_mm2_to_n_m2(args.kb) if args.kb is not None else None
     if args.controller != "feedback" and kb is None and not args.learn:
@@ -1322,8 +1327,9 @@ def cmd_skin_track(args, out: TextIO) -> int:
             out.write(f"  {k:3d} s: " + " ".join(f"{v:5.2f}" for v in per_s[k:k + 10]) + "\n")
     for note in notes:
         out.write(f"note: {note}\n")
-    out.write(f"settling: error within {_pm(out)}{reports[0]['settling_band_per_m']:.2f} 1/m of the reference and "
-              "staying there (thesis Table 7.2: feedforward 0.4, feedback 1.9-2.1, combined 1.0 s)\n")
+    if ref.step_s is not None:
+        out.write(f"settling: error within {_pm(out)}{reports[0]['settling_band_per_m']:.2f} 1/m of the reference and "
+                  "staying there (thesis Table 7.2: feedforward 0.4, feedback 1.9-2.1, combined 1.0 s)\n")
     return 0
 
 

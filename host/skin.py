@@ -57,6 +57,9 @@ class SkinLayout:
             raise ValueError(f"skin {self.skin}: an address is used twice")
         if len(self.regulators) != 4 or len(self.vertical) != 4 or len(self.horizontal) != 2:
             raise ValueError(f"skin {self.skin}: a skin has 4 regulators, 4 vertical and 2 horizontal sensors")
+        for a in addrs:
+            if not 1 <= a <= 127:
+                raise ValueError(f"skin {self.skin}: I2C address {a} is not 7-bit (1..127)")
 
     @property
     def boards(self) -> tuple[int, ...]:

@@ -113,6 +113,9 @@ class SensorFit:
         if not (math.isfinite(a0) and a0 > 0.0 and math.isfinite(a1)):
             raise ValueError(f"sensor fit at I2C address {d['address']}: a0 must be a finite count per mm > 0 "
                              f"and a1 finite (got {a0}, {a1})")
+        if not 0.0 < float(lo) < float(hi):
+            raise ValueError(f"sensor fit at I2C address {d['address']}: its calibrated range must run from a "
+                             f"shorter to a longer length (got {lo} to {hi} m)")
         return cls(int(d["address"]), str(d["name"]), a0, a1,
                    float(lo), float(hi), float(d.get("rmse_ic") if d.get("rmse_ic") is not None else math.nan),
                    int(d.get("n", 0)), tuple(tuple(map(float, p)) for p in d.get("points", [])))
@@ -268,11 +271,25 @@ class SkinCalibration:
 
         def num(v):
             return nan if v is None else float(v)
+        n = layout.skin
+        for what, fits, own in (("sensor", sensors, layout.boards), ("actuator", acts, layout.regulators)):
+            stray = sorted(set(fits) - set(own))
+            if stray:
+                raise ValueError(f"skin {n}: a {what} fit at I2C address {stray[0]}, which is not one of the skin's")
+        unfitted = [a for a in layout.vertical if a not in sensors]
+        if unfitted:
+            raise ValueError(f"skin {n}: no fit for {layout.sensor_name(unfitted[0])}")
+        rest = tuple(num(v) for v in d.get("rest_lengths_m", [nan] * 4))
+        radius, kb = num(d.get("radius_m")), None if d.get("kb_n_m2") is None else float(d["kb_n_m2"])
+        if len(rest) != 4 or not all(math.isnan(v) or 0.0 < v < math.inf for v in rest):
+            raise ValueError(f"skin {n}: four positive initial lengths are needed, got {list(rest)}")
+        if not (math.isnan(radius) or 0.0 < radius < math.inf):
+            raise ValueError(f"skin {n}: the segment radius must be positive, got {radius}")
+        if kb is not None and not 0.0 < kb < math.inf:
+            raise ValueError(f"skin {n}: the learned Kb must be positive, got {kb} N m^2")
         return cls(layout, sensors, acts, tuple(num(v) for v in d.get("horizontal_lengths_m", [nan, nan])),
-                   float(d.get("delta_skin_m", 0.0)), num(d.get("radius_m")),
-                   tuple(num(v) for v in d.get("rest_lengths_m", [nan] * 4)),
-                   float(d.get("offset_per_m", THESIS_OFFSET_PER_M)),
-                   None if d.get("kb_n_m2") is None else float(d["kb_n_m2"]), d.get("learning"))
+                   float(d.get("delta_skin_m", 0.0)), radius, rest,   # type: ignore[arg-type]
+                   float(d.get("offset_per_m", THESIS_OFFSET_PER_M)), kb, d.get("learning"))
 
 
 @dataclass(frozen=True)

@@ -130,6 +130,12 @@ def infinity(duration_s: float = 40.0, l_seg: float = 0.1, kappa_max: float = SP
 
 def by_name(name: str, *, duration_s: float | None = None, kappa: float | None = None, phi_rad: float = 0.0,
             l_seg: float = 0.1, delay_s: float = 1.0) -> Reference:
+    """The reference `name` (one of ``TRAJECTORIES``). A curvature beyond a half circle of the segment
+    (κ·l_seg > π: its tip would come back down past its base) is refused: no skin bends that far, and
+    it is more likely a typo than a request to drive the regulators to their limit."""
+    if kappa is not None and kappa * l_seg > math.pi:
+        raise ValueError(f"curvature {kappa:g} 1/m is beyond a half circle of the {l_seg * 1e3:.0f} mm segment "
+                         f"(at most π / l_seg = {math.pi / l_seg:.1f} 1/m)")
     n = name.lower()
     if n == "step":
         return step(STEP_KAPPA_DEFAULT if kappa is None else kappa, phi_rad,

@@ -72,7 +72,8 @@ def test_overrides_by_table_kind_and_device(tmp_path):
     for bad, msg in [({"nope.x": "1"}, "no table, device kind or device named 'nope'"),
                      ({"a.colour": "1"}, "no settable field 'colour'"),
                      ({"b.address": "forty"}, "not a int"),
-                     ({"colour": "1"}, "TABLE.FIELD")]:
+                     ({"colour": "1"}, "TABLE.FIELD"),
+                     ({"a.supply_kpa": ""}, "override a.supply_kpa: no value given")]:
         with pytest.raises(RigError, match=msg):
             build_rig(path, bad)
 

@@ -104,8 +104,16 @@ def test_bad_files(tmp_path):
     (lambda d: d["skins"][0]["sensors"][0].update(a0_ic_per_mm=0.0), "a0 must be a finite count per mm > 0"),
     (lambda d: d["skins"][0]["sensors"][0].update(a1_ic=float("nan")), "a1 finite"),
     (lambda d: d["skins"][0]["actuators"][0]["b"].update(b3=float("inf")), "coefficients must be finite"),
+    (lambda d: d["skins"][0]["sensors"][0].update(range_m=[0.12, 0.095]), "from a shorter to a longer length"),
+    (lambda d: d["skins"][0].update(sensors=[]), "skin 1: no fit for vertical sensor 1 of skin 1"),
+    (lambda d: d["skins"][0]["sensors"][0].update(address=99), "a sensor fit at I2C address 99, which is not one"),
+    (lambda d: d["skins"][0]["actuators"][0].update(address=999), "actuator fit at I2C address 999, which is not"),
+    (lambda d: d["skins"][0]["layout"].update(vertical=[20, 21, 22, 999]), "I2C address 999 is not 7-bit"),
+    (lambda d: d["skins"][0].update(rest_lengths_m=[0.1, 0.1, 0.1]), "four positive initial lengths"),
+    (lambda d: d["skins"][0].update(radius_m=0.0), "segment radius must be positive"),
+    (lambda d: d["skins"][0].update(kb_n_m2=-0.065), "learned Kb must be positive"),
 ])
-def test_a_hand_edited_fit_that_cannot_be_inverted_is_refused_on_loading(tmp_path, spoil, msg):
+def test_a_hand_edited_calibration_that_cannot_be_used_is_refused_on_loading(tmp_path, spoil, msg):
     path = tmp_path / "skin.json"
     a_calibration().save(path)
     doc = json.loads(path.read_text())

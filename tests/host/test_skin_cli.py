@@ -43,6 +43,12 @@ def test_bad_values(capsys, cal_file, tmp_path):
     assert code == 2 and "--learn is for the feedforward and combined controllers" in err
     code, _, err = run(capsys, "--port", "x", "skin", "track", "--calibration", str(cal_file), "--kb", "1e300")
     assert code == 2 and err.count("\n") == 1 and "is not a soft segment's bending stiffness (at most 10000" in err
+    for extra, message in ((["--trajectory", "spiral", "--phi", "45"], "--phi goes with --trajectory step"),
+                           (["--trajectory", "square", "--band", "0.5"], "--band goes with --trajectory step"),
+                           (["--kappa", "1e9"], "curvature 1e+09 1/m is beyond a half circle of the 100 mm segment "
+                                                "(at most π / l_seg = 31.4 1/m)")):
+        code, _, err = run(capsys, "--port", "x", "skin", "track", "--calibration", str(cal_file), "--kb", "60", *extra)
+        assert code == 2 and err.count("\n") == 1 and message in err, err
     code, _, err = run(capsys, "--port", "x", "skin", "estimate", "--calibration", str(cal_file), "--pressures", "1,2,3")
     assert code == 2 and "four pressures" in err
     code, _, err = run(capsys, "--port", "x", "skin", "learn", "--calibration", str(tmp_path / "none.json"))

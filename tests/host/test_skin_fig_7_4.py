@@ -8,14 +8,12 @@ with the ruler's Delta_skin), then each actuator alone at 22 psi with the camera
 photos) in eq. 7.2, the force from the actuator's eq. 7.3 fit at its eq. 7.6 length. The thesis does not
 say which actuator; the mean of the four is compared.
 
-The rig's `skin-1seg` takes no radius (firmware_sim/rig.py: `material` only), so the 40 and 45 mm
-segments are built by handing the rig's robot builder the radius (`build_robot(..., radius_m=...)`)
-for the length of a test.
+The three segments are the rig's `skin-1seg` with its `radius_mm` parameter
+(`softloop://skin-1seg?material=dragonskin10&radius_mm=20` for the 40 mm one).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 import pytest
@@ -62,21 +60,11 @@ def fig_7_4a(board, psi: float = 22.0, learn_too: bool = False) -> dict:
 
 @pytest.fixture(scope="module")
 def measured():
-    import firmware_sim.rig as rig
-    from plants.skin_robot import build_robot
     out = {}
-    mp = pytest.MonkeyPatch()
-    try:
-        for diameter in (35, 40, 45):
-            mp.setattr(rig, "build_robot", functools.partial(build_robot, radius_m=diameter / 2e3))
-            board = Firmata.open("softloop://skin-1seg?material=dragonskin10", timeout_s=10)
-            try:
-                out[diameter] = fig_7_4a(board, learn_too=diameter == 35)
-            finally:
-                board.close()
-            mp.undo()
-    finally:
-        mp.undo()
+    for diameter in (35, 40, 45):
+        with Firmata.open(f"softloop://skin-1seg?material=dragonskin10&radius_mm={diameter / 2:g}",
+                          timeout_s=10) as board:
+            out[diameter] = fig_7_4a(board, learn_too=diameter == 35)
     for d, m in out.items():
         print(f"Fig. 7.4a, {d} mm Dragon Skin: r {m['radius_m'] * 1e3:.2f} mm (Delta_skin {m['delta_skin_m'] * 1e3:.1f} mm), "
               f"Kb at 22 psi {', '.join(f'{k:.1f}' for k in m['kb_kn_mm2'])} -> {m['mean_kn_mm2']:.1f} kN mm^2 "
