@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from host.firmata import Firmata
@@ -71,6 +72,17 @@ def test_calibration_is_plausible(dragon):
         assert f.rmse_n < 2.0, f
     assert s.radius_m == pytest.approx(0.0186, abs=0.0015)          # 7.4.1 measured 18.6 +- 0.6 mm
     assert all(0.09 < l < 0.12 for l in s.rest_lengths_m)
+    # each fit against what the board and its sensor are: IC = K (C_sensor(l) + C_stray) over the sweep
+    rig = dragon.board.port.rig
+    lengths = np.array(QUICK["sensor_lengths_mm"]) * 1e-3
+    for c in rig.config["capsensor"]:
+        board, robot = rig.capsensors[c["name"]], rig.skin_robots[c["robot"]]
+        ic = [board.gain_ic_per_farad * (robot.loose_sensor_capacitance_f(c["sensor"], l) + board.stray_farads)
+              for l in lengths]
+        a0, a1 = np.polyfit(lengths * 1e3, ic, 1)
+        f = s.sensors[c["address"]]
+        assert f.a0 == pytest.approx(a0, rel=0.03) and f.a1 == pytest.approx(a1, rel=0.10), (f, a0, a1)
+        assert f.a0 * 105.0 + f.a1 == pytest.approx(a0 * 105.0 + a1, rel=0.01)
 
 
 def test_state_estimation_over_table_7_1(dragon):
@@ -222,7 +234,6 @@ def test_spiral_saturates_under_feedforward(dragon):
     assert rep["clamped_s"], rep
     # Fig. 8.13: the curvature follows the spiral until the pressures reach their limit, then stays
     # near the largest one actuator at 25 psi gives while the reference grows on
-    import numpy as np
     tr = res.segments[0]
     kappa = np.hypot(tr.array("kx"), tr.array("ky"))
     kd = np.hypot(tr.array("kxd"), tr.array("kyd"))
