@@ -1203,7 +1203,9 @@ def _with_kb(skin_cal, result):
 
 def cmd_skin_estimate(args, out: TextIO) -> int:
     from host.skin_calibration import load_calibration
-    from host.skin_control import TABLE_7_1_PSI, hold_pressures
+    from host.skin_control import TABLE_7_1_PSI, check_hold_pressures, hold_pressures
+    if args.pressures:
+        check_hold_pressures(args.pressures)             # before the port is opened
     cal = load_calibration(args.calibration)
     n = len(cal.skins)
     if args.table_7_1:
@@ -1251,6 +1253,7 @@ def cmd_skin_estimate(args, out: TextIO) -> int:
 
 
 def cmd_skin_track(args, out: TextIO) -> int:
+    from host.skin import REGULATOR_MAX_PSI
     from host.skin_calibration import load_calibration
     from host.skin_control import CONTROL_HZ, KD, KP, track
     from host.skin_learning import kn_mm2_to_n_m2, learn
@@ -1267,8 +1270,8 @@ def cmd_skin_track(args, out: TextIO) -> int:
             if given is not None:
                 raise UsageError(f"skin track: {option} goes with --trajectory step (a {args.trajectory} has no "
                                  "step direction and no settling)")
-    if args.max_psi > 30:
-        raise ValueError(f"--max-psi {args.max_psi:g} is above the regulator sensor's 30 psi")
+    if args.max_psi > REGULATOR_MAX_PSI:
+        raise ValueError(f"--max-psi {args.max_psi:g} is above the regulator sensor's {REGULATOR_MAX_PSI:g} psi")
     _check_writable(args.csv)
     _check_writable(args.plot)
     if args.csv == "-" and args.json:

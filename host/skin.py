@@ -33,6 +33,7 @@ from host.capsensor import CapSensor
 from host.errors import FirmataTimeout, NoDevice
 from host.firmata import Firmata
 from host.regulator import PAPER_HALF_BAND, Mode, Regulator, State, describe_address
+from host.units import ASDX_030PD, kpa_to_psi
 
 if TYPE_CHECKING:  # pragma: no cover
     from host.skin_calibration import SkinCalibration
@@ -41,6 +42,9 @@ if TYPE_CHECKING:  # pragma: no cover
 #: characterization (7.3.2: 10, 15, 20, 25 psi); set points beyond it are clamped and reported
 MIN_PSI = 0.0
 MAX_PSI = 25.0
+#: the most a regulator can be asked for: the top of its ASDX 030PD sensor's range (30 psi); `track
+#: --max-psi` may raise the clamp up to it, and `estimate` holds pressures up to it
+REGULATOR_MAX_PSI = round(kpa_to_psi(ASDX_030PD.range_kpa[1]), 6)
 
 
 @dataclass(frozen=True)

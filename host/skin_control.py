@@ -58,7 +58,7 @@ import numpy as np
 from host import metrics
 from host.errors import FirmataError, HostError, NoDevice
 from host.firmata import Firmata
-from host.skin import MAX_PSI, MIN_PSI, Skin, instruments_of, vent_all
+from host.skin import MAX_PSI, MIN_PSI, REGULATOR_MAX_PSI, Skin, instruments_of, vent_all
 from host.skin_calibration import ActuatorFit, SkinCalibration, skin_stream
 from host.skin_estimation import EstimationError, Estimator, State
 from host.skin_learning import Commander, actuator_length_eq_7_6, frame_lengths
@@ -497,6 +497,17 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
     return result
 
 
+def check_hold_pressures(pressures_psi: Sequence[Sequence[float]]) -> None:
+    """Four pressures per skin, each within what a regulator can hold (ValueError otherwise)."""
+    for ps in pressures_psi:
+        if len(ps) != 4:
+            raise ValueError("four pressures per skin (actuators 1-4)")
+        for p in ps:
+            if not (MIN_PSI <= p <= REGULATOR_MAX_PSI):
+                raise ValueError(f"pressure {p:g} psi is outside {MIN_PSI:g}-{REGULATOR_MAX_PSI:g} psi (the "
+                                 "regulators' sensor range)")
+
+
 def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Sequence[Sequence[float]], *,
                    settle_s: float = 3.0, average_s: float = 1.0, truth: bool = True,
                    progress: Callable[[str], None] = lambda s: None) -> list[dict[str, Any]]:
@@ -509,12 +520,7 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
     otherwise :class:`ControlStopped` says which sensors are missing."""
     if len(pressures_psi) != len(skins):
         raise ValueError("one list of four pressures per skin")
-    for ps in pressures_psi:
-        if len(ps) != 4:
-            raise ValueError("four pressures per skin (actuators 1-4)")
-        for p in ps:
-            if not (MIN_PSI <= p <= MAX_PSI):
-                raise ValueError(f"pressure {p:g} psi is outside {MIN_PSI:g}-{MAX_PSI:g} psi")
+    check_hold_pressures(pressures_psi)
     camera = (instruments_of(firmata) or {}).get("camera") if truth else None
     lost = _BoardFaults(skins, progress)
     with _venting(skins, "estimate"):
@@ -562,5 +568,5 @@ TABLE_7_1_PSI = ((20, 0, 0, 0), (0, 15, 0, 0), (0, 15, 15, 0), (20, 0, 0, 10), (
 
 
 __all__ = ["CONTROLLERS", "ControlStopped", "KD", "KP", "PD", "SegmentController", "TABLE_7_1_PSI", "TrackResult",
-           "actuator_lengths", "error_per_second", "feedforward_forces", "feedforward_pressures", "hold_pressures",
-           "segment_report", "settling_band", "track"]
+           "actuator_lengths", "check_hold_pressures", "error_per_second", "feedforward_forces",
+           "feedforward_pressures", "hold_pressures", "segment_report", "settling_band", "track"]

@@ -49,6 +49,12 @@ def test_bad_values(capsys, cal_file, tmp_path):
                                                 "(at most π / l_seg = 31.4 1/m)")):
         code, _, err = run(capsys, "--port", "x", "skin", "track", "--calibration", str(cal_file), "--kb", "60", *extra)
         assert code == 2 and err.count("\n") == 1 and message in err, err
+    code, _, err = run(capsys, "--port", "/dev/nonexistent-port", "skin", "estimate", "--calibration", str(cal_file),
+                       "--pressures=31,0,0,0")
+    assert code == 2 and err.count("\n") == 1 and "pressure 31 psi is outside 0-30 psi" in err, err
+    code, _, err = run(capsys, "--port", "/dev/nonexistent-port", "skin", "track", "--calibration", str(cal_file),
+                       "--kb", "60", "--max-psi", "31")
+    assert code == 2 and "--max-psi 31 is above the regulator sensor's 30 psi" in err, err
     code, _, err = run(capsys, "--port", "x", "skin", "estimate", "--calibration", str(cal_file), "--pressures", "1,2,3")
     assert code == 2 and "four pressures" in err
     code, _, err = run(capsys, "--port", "x", "skin", "learn", "--calibration", str(tmp_path / "none.json"))
