@@ -146,6 +146,10 @@ class Trace:
     u: list[float] = field(default_factory=list)               # controller output (NaN in open loop/off)
     pwm_a: list[int] = field(default_factory=list)
     pwm_b: list[int] = field(default_factory=list)
+    #: gets each row's CSV form as it is recorded (a run that fails keeps what it recorded)
+    on_row: Callable[[tuple], None] | None = field(default=None, repr=False, compare=False)
+
+    CSV_HEADER = ("time_s", "phase", "reference_deg", "angle_deg", "v1", "v2", "u", "pwm_a", "pwm_b")
 
     def append(self, t, phase, ref, angle, v1, v2, u, a, b) -> None:
         self.t_s.append(t)
@@ -157,6 +161,8 @@ class Trace:
         self.u.append(u)
         self.pwm_a.append(a)
         self.pwm_b.append(b)
+        if self.on_row is not None:
+            self.on_row(self.csv_row(len(self) - 1))
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -174,14 +180,16 @@ class Trace:
                 out.append((p, i, i + 1))
         return out
 
-    def csv_rows(self) -> Iterable[tuple]:
-        yield ("time_s", "phase", "reference_deg", "angle_deg", "v1", "v2", "u", "pwm_a", "pwm_b")
-
+    def csv_row(self, i: int) -> tuple:
         def f(x, d):
             return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
+        return (f"{self.t_s[i]:.3f}", self.phase[i], f(self.reference_deg[i], 3), f(self.angle_deg[i], 3),
+                f"{self.v1[i]:.6f}", f"{self.v2[i]:.6f}", f(self.u[i], 3), self.pwm_a[i], self.pwm_b[i])
+
+    def csv_rows(self) -> Iterable[tuple]:
+        yield self.CSV_HEADER
         for i in range(len(self)):
-            yield (f"{self.t_s[i]:.3f}", self.phase[i], f(self.reference_deg[i], 3), f(self.angle_deg[i], 3),
-                   f"{self.v1[i]:.6f}", f"{self.v2[i]:.6f}", f(self.u[i], 3), self.pwm_a[i], self.pwm_b[i])
+            yield self.csv_row(i)
 
     def power_summary(self) -> dict[str, float]:
         """Mean PWM per coil (the host cannot tell the current: that depends on the driver's
@@ -253,8 +261,9 @@ def check_program(program: Program) -> None:
 
 def run_closed_loop(firmata: Firmata, calibration: Calibration, program: Program | ReferenceSignal,
                     gains: Gains, *, max_pwm: int = SAFE_MAX_PWM, sensor: BeamSensor | None = None,
-                    progress: Callable[[str], None] = lambda s: None) -> Trace:
-    """Run `program` (or one signal) under the PID; returns the trace."""
+                    progress: Callable[[str], None] = lambda s: None,
+                    on_row: Callable[[tuple], None] | None = None) -> Trace:
+    """Run `program` (or one signal) under the PID; returns the trace (`on_row`: see ``Trace``)."""
     if isinstance(program, ReferenceSignal):
         program = single(program)
     check_program(program)
@@ -265,7 +274,7 @@ def run_closed_loop(firmata: Firmata, calibration: Calibration, program: Program
     drivers.setup()
     pid = PID(gains, limit=max_pwm)
     locate = _program_locator(program)
-    trace = Trace()
+    trace = Trace(on_row=on_row)
     state = {"phase": -1, "t": 0.0}
 
     def step(t: float, v1: float, v2: float) -> None:
@@ -293,7 +302,7 @@ def run_closed_loop(firmata: Firmata, calibration: Calibration, program: Program
 
 def run_open_loop(firmata: Firmata, coil: str, pwm: int, duration_s: float, *, ramp: bool = False,
                   calibration: Calibration | None = None, sensor: BeamSensor | None = None,
-                  max_pwm: int = SAFE_MAX_PWM) -> Trace:
+                  max_pwm: int = SAFE_MAX_PWM, on_row: Callable[[tuple], None] | None = None) -> Trace:
     """4.9's open-loop tests: `pwm` on one coil for `duration_s` (a step at t = 0), or with `ramp`
     a PWM growing linearly from 0 to `pwm` over `duration_s`, updated at every frame (10 Hz)."""
     coil = parse_coil(coil)
@@ -308,7 +317,7 @@ def run_open_loop(firmata: Firmata, coil: str, pwm: int, duration_s: float, *, r
     _check_inputs(sensor, calibration)
     drivers = SMADrivers(firmata, max_pwm=max_pwm)
     drivers.setup()
-    trace = Trace()
+    trace = Trace(on_row=on_row)
     name = "ramp" if ramp else "step"
 
     def step(t: float, v1: float, v2: float) -> None:

@@ -312,27 +312,34 @@ def _open_board(args: argparse.Namespace, default_port: str | None = None) -> Fi
 
 
 class _ResultFile:
-    """A CSV result file: a path that cannot be opened is a ValueError (exit 2); a write or the close
-    that fails later (a full disk, a share gone) raises OutputError naming the file (exit 1). Used as
-    a context manager: when the block ends in an error, a close that fails too is ignored, so the
-    error in flight (an interrupt, a board that stopped answering) is the one reported."""
+    """A CSV result file. The path is checked at once (a directory that does not exist, or one that
+    cannot be written, is a ValueError: exit 2), but the file is created only at the first write, so
+    a run that fails before it has anything to write leaves an existing file as it was. A write or
+    the close that fails later (a full disk, a share gone) raises OutputError naming the file (exit
+    1). Used as a context manager: when the block ends in an error, what was written is kept and a
+    close that fails too is ignored, so the error in flight (an interrupt, a board that stopped
+    answering) is the one reported."""
 
     def __init__(self, path: str):
         self.path = path
-        try:
-            self._fh = open(path, "w", newline="", encoding="utf-8")
-        except OSError as exc:
-            raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from None
+        _check_writable(path)
+        where = path if os.path.exists(path) else (os.path.dirname(os.path.abspath(path)) or ".")
+        if not os.access(where, os.W_OK):
+            raise ValueError(f"cannot write {path}: permission denied")
+        self._fh: TextIO | None = None
 
     def write(self, text: str) -> int:
         try:
+            if self._fh is None:
+                self._fh = open(self.path, "w", newline="", encoding="utf-8")
             return self._fh.write(text)
         except OSError as exc:
             raise self._failed(exc) from None
 
     def close(self) -> None:
         try:
-            self._fh.close()
+            if self._fh is not None:
+                self._fh.close()
         except OSError as exc:
             raise self._failed(exc) from None
 
@@ -344,7 +351,8 @@ class _ResultFile:
             self.close()
             return
         try:
-            self._fh.close()
+            if self._fh is not None:
+                self._fh.close()
         except OSError:
             pass
 
@@ -360,6 +368,39 @@ def _result_file(path: str | None) -> Iterator[_ResultFile | None]:
         return
     with _ResultFile(path) as fh:
         yield fh
+
+
+class _CsvRows:
+    """`--csv` rows written while the run records them (its `on_row`), the header before the first:
+    a run that stops on an error keeps every row it got to. A run that records none still writes
+    the header when it ends well."""
+
+    def __init__(self, dest: TextIO | _ResultFile, header: Sequence[str]):
+        self._writer = csv.writer(dest, lineterminator="\n")
+        self.header = tuple(header)
+        self.rows = 0
+
+    def __call__(self, row: Sequence[Any]) -> None:
+        if self.rows == 0:
+            self._writer.writerow(self.header)
+        self._writer.writerow(row)
+        self.rows += 1
+
+    def finish(self) -> None:
+        if self.rows == 0:
+            self._writer.writerow(self.header)
+
+
+@contextlib.contextmanager
+def _csv_rows(path: str | None, out: TextIO, header: Sequence[str]) -> Iterator[_CsvRows | None]:
+    """The `on_row` for a run's `--csv` (a file, or stdout for "-"); None without --csv."""
+    if path is None:
+        yield None
+        return
+    with _result_file(path) as fh:
+        rows = _CsvRows(fh if fh is not None else out, header)
+        yield rows
+        rows.finish()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -544,26 +585,22 @@ def _write_csv(rows, fh: TextIO | _ResultFile) -> None:
         w.writerow(row)
 
 
-def _run_protocol(args, out: TextIO, run):
-    """Open the board, run `run(board)` and write its CSV rows where `--csv` says. Returns
-    (result, port name), or None when the CSV went to stdout and nothing else is to be printed."""
-    with _result_file(args.csv) as fh:
+def _run_protocol(args, out: TextIO, header: Sequence[str], run):
+    """Open the board and run `run(board, on_row)`, its CSV rows written where `--csv` says as they
+    come. Returns (result, port name), or None when the CSV went to stdout and nothing else is to be
+    printed."""
+    with _csv_rows(args.csv, out, header) as on_row:
         with _open_board(args) as board:
-            res = run(board)
+            res = run(board, on_row)
             port = board.name
-        if fh is not None:
-            _write_csv(res.csv_rows(), fh)
-        elif args.csv == "-":
-            _write_csv(res.csv_rows(), out)
-            return None
-    return res, port
+    return None if args.csv == "-" else (res, port)
 
 
 def cmd_profile(args, out: TextIO) -> int:
     check_interval(args.interval_ms, 1)
-    got = _run_protocol(args, out, lambda board: protocols.profile_test(
+    got = _run_protocol(args, out, protocols.ProfileResult.CSV_HEADER, lambda board, on_row: protocols.profile_test(
         board, args.address, hold_s=args.hold, ramp_s=args.ramp, interval_ms=args.interval_ms,
-        progress=_progress()))
+        progress=_progress(), on_row=on_row))
     if got is None:
         return 0
     res, port = got
@@ -589,9 +626,10 @@ def cmd_disturbance(args, out: TextIO) -> int:
     if args.servo == args.manual:
         raise ValueError("SERVO and MANUAL must be two different addresses")
     ASDX_030PD.check_kpa(args.setpoint)
-    got = _run_protocol(args, out, lambda board: protocols.disturbance_test(
-        board, args.servo, args.manual, setpoint_kpa=args.setpoint, interval_ms=args.interval_ms,
-        progress=_progress()))
+    got = _run_protocol(args, out, protocols.DisturbanceResult.CSV_HEADER,
+                        lambda board, on_row: protocols.disturbance_test(
+                            board, args.servo, args.manual, setpoint_kpa=args.setpoint,
+                            interval_ms=args.interval_ms, progress=_progress(), on_row=on_row))
     if got is None:
         return 0
     res, port = got
@@ -626,25 +664,24 @@ def cmd_log(args, out: TextIO) -> int:
     check_interval(args.interval_ms, len(args.addresses))
     if args.json and args.csv == "-":
         raise UsageError("log: --json and --csv - both want stdout; give --csv a file name")
-    with _result_file(args.csv) as fh:
-        to_stdout_csv = fh is None and not args.json
-        writer = csv.writer(fh if fh is not None else out, lineterminator="\n")
-        if fh is not None or to_stdout_csv:
-            writer.writerow(("time_s", "address", "counts10", "kPa"))
+    # CSV to the file, or to stdout unless --json (JSON lines there instead); each row as it comes,
+    # so a failure keeps them
+    to_csv = args.csv if args.csv is not None else (None if args.json else "-")
+    with _csv_rows(to_csv, out, ("time_s", "address", "counts10", "kPa")) as on_row:
         stats: dict[int, list[float]] = {a: [] for a in args.addresses}
         with _open_board(args) as board:
             for a in args.addresses:
                 Regulator(board, a).ensure_present()
             with PressureStream(board, args.addresses, args.interval_ms) as stream:
-                for s in stream.run_for(args.duration):
+                for s in stream.iter_for(args.duration):
                     stats[s.address].append(s.kpa)
-                    if fh is not None or to_stdout_csv:
-                        writer.writerow((f"{s.t_s:.4f}", s.address, s.counts10, f"{s.kpa:.3f}"))
-                    elif args.json:
+                    if on_row is not None:
+                        on_row((f"{s.t_s:.4f}", s.address, s.counts10, f"{s.kpa:.3f}"))
+                    else:
                         out.write(json.dumps({"time_s": round(s.t_s, 6), "address": s.address,
                                               "counts10": s.counts10, "kpa": round(s.kpa, 4)}) + "\n")
             port = board.name
-    if fh is not None:
+    if args.csv not in (None, "-"):
         summary = {a: {"n": len(v), "mean_kpa": sum(v) / len(v) if v else math.nan,
                        "min_kpa": min(v, default=math.nan), "max_kpa": max(v, default=math.nan)}
                    for a, v in stats.items()}
@@ -813,7 +850,8 @@ def _beam_gains(args, cal):
 
 
 def _write_outputs(args, out: TextIO, rows, plot) -> bool:
-    """CSV (file or stdout) and PNG; True when the CSV went to stdout (print nothing else)."""
+    """CSV (file or stdout) and PNG of a result made whole at the end; True when the CSV went to
+    stdout (print nothing else)."""
     if args.plot:
         plot(args.plot)
     if args.csv == "-":
@@ -823,6 +861,14 @@ def _write_outputs(args, out: TextIO, rows, plot) -> bool:
         if fh is not None:
             _write_csv(rows, fh)
     return False
+
+
+def _plot_after_streaming(args, plot) -> bool:
+    """The PNG of a run whose CSV rows were written as they came (`_csv_rows`); True when the CSV
+    went to stdout (print nothing else)."""
+    if args.plot:
+        plot(args.plot)
+    return args.csv == "-"
 
 
 def _check_beam_outputs(args) -> None:
@@ -879,7 +925,7 @@ def _note_other_bench(cal, port: str) -> None:
 
 def cmd_beam_open_loop(args, out: TextIO) -> int:
     from host.beam_calibration import load_calibration
-    from host.beam_control import ONSET_DEG, open_loop_ramp_report, open_loop_report, run_open_loop
+    from host.beam_control import ONSET_DEG, Trace, open_loop_ramp_report, open_loop_report, run_open_loop
     from host.beam_plot import plot_trace
     if args.pwm > args.max_pwm:
         raise ValueError(f"PWM {args.pwm} is above the cap of {args.max_pwm} (--max-pwm)")
@@ -887,15 +933,15 @@ def cmd_beam_open_loop(args, out: TextIO) -> int:
         raise UsageError("beam open-loop: --band goes with a step (a ramp does not settle)")
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration) if args.calibration else None
-    with _open_board(args) as board:
+    with _csv_rows(args.csv, out, Trace.CSV_HEADER) as on_row, _open_board(args) as board:
         if cal is not None:
             _note_other_bench(cal, board.name)
         trace = run_open_loop(board, args.coil, args.pwm, args.duration, ramp=args.ramp, calibration=cal,
-                              max_pwm=args.max_pwm)
+                              max_pwm=args.max_pwm, on_row=on_row)
         port = board.name
     kind = "ramp" if args.ramp else "step"
     title = f"open-loop PWM {kind} {args.pwm} on coil {args.coil.upper()}"
-    if _write_outputs(args, out, trace.csv_rows(), lambda p: plot_trace(trace, p, title)):
+    if _plot_after_streaming(args, lambda p: plot_trace(trace, p, title)):
         return 0
     rep = open_loop_ramp_report(trace) if args.ramp else open_loop_report(trace.t_s, trace.angle_deg, args.band)
     doc = {"port": port, "coil": args.coil, "pwm": args.pwm, "kind": kind, "duration_s": args.duration,
@@ -933,7 +979,7 @@ def cmd_beam_open_loop(args, out: TextIO) -> int:
 def cmd_beam_pid(args, out: TextIO) -> int:
     from host.beam import CONTROL_HZ, check_angle
     from host.beam_calibration import load_calibration
-    from host.beam_control import run_closed_loop, settling_band, step_report, tracking_report
+    from host.beam_control import Trace, run_closed_loop, settling_band, step_report, tracking_report
     from host.beam_plot import plot_trace
     from host.beam_references import ramp, single, step
     target = args.step if args.step is not None else args.ramp
@@ -951,13 +997,13 @@ def cmd_beam_pid(args, out: TextIO) -> int:
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration)
     beam, gains = _beam_gains(args, cal)
-    with _open_board(args) as board:
+    with _csv_rows(args.csv, out, Trace.CSV_HEADER) as on_row, _open_board(args) as board:
         _note_other_bench(cal, board.name)
-        trace = run_closed_loop(board, cal, single(signal), gains, max_pwm=args.max_pwm)
+        trace = run_closed_loop(board, cal, single(signal), gains, max_pwm=args.max_pwm, on_row=on_row)
         port = board.name
     kind = "ramp" if args.ramp is not None else "step"
     title = f"PID {kind} to {target:+g} DEG, KP {gains.kp:g} KI {gains.ki:g} KD {gains.kd:g}"
-    if _write_outputs(args, out, trace.csv_rows(), lambda p: plot_trace(trace, p, title)):
+    if _plot_after_streaming(args, lambda p: plot_trace(trace, p, title)):
         return 0
     t = trace.array("t_s")
     ang = trace.array("angle_deg")
@@ -1255,7 +1301,7 @@ def cmd_skin_estimate(args, out: TextIO) -> int:
 def cmd_skin_track(args, out: TextIO) -> int:
     from host.skin import REGULATOR_MAX_PSI
     from host.skin_calibration import load_calibration
-    from host.skin_control import CONTROL_HZ, KD, KP, track
+    from host.skin_control import CONTROL_HZ, KD, KP, TrackResult, track
     from host.skin_learning import kn_mm2_to_n_m2, learn
     from host.skin_plot import plot_track
     from host.skin_references import by_name
@@ -1284,7 +1330,8 @@ def cmd_skin_track(args, out: TextIO) -> int:
         missing = [s.layout.skin for s in cal.skins if s.kb_n_m2 is None]
         if missing:
             raise ValueError(f"skin {missing[0]} has no learned Kb: give --kb, --learn, or run skin learn first")
-    with _open_board(args) as board:
+    header = TrackResult.csv_header([s.layout.skin for s in cal.skins])
+    with _csv_rows(args.csv, out, header) as on_row, _open_board(args) as board:
         skins = _skins_from(board, cal)
         learned = []
         if args.learn:
@@ -1292,7 +1339,7 @@ def cmd_skin_track(args, out: TextIO) -> int:
             for s, r in zip(skins, learned):
                 s.calibration = _with_kb(s.calibration, r)
         res = track(board, skins, ref, args.controller, kb_n_m2=kb, max_psi=args.max_psi, truth=args.truth,
-                    progress=_progress())
+                    progress=_progress(), on_row=on_row)
         port = board.name
     kind = "generalized" if kb is not None else "learned"
     title = f"{args.controller.upper()} {args.trajectory.upper()}"
@@ -1300,7 +1347,7 @@ def cmd_skin_track(args, out: TextIO) -> int:
     notes = [f"skin {r['skin']}: desired states beyond reach: pressures clamped at {args.max_psi:g} psi on "
              + ", ".join(f"actuator {i} for {v:.1f} s" for i, v in r["clamped_s"].items())
              for r in reports if r["clamped_s"]] + res.events
-    if _write_outputs(args, out, res.csv_rows(), lambda p: plot_track(res, p, title)):
+    if _plot_after_streaming(args, lambda p: plot_track(res, p, title)):
         for note in notes:                         # stdout is the CSV's: what it cannot say goes to stderr
             print(f"{PROG}: note: {note}", file=sys.stderr)
         return 0

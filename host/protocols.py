@@ -258,11 +258,16 @@ class ProfileResult:
                 "ramp_s": self.ramp_s, "ramp_top_kpa": self.ramp_top_kpa,
                 "holds": [h.as_dict() for h in self.holds], "ramp_error_kpa": self.ramp_error}
 
+    CSV_HEADER = ("time_s", "phase", "setpoint_kpa", "counts10", "kPa")
+
+    @staticmethod
+    def csv_row(t_s: float, phase: str, setpoint_kpa: float, counts10: int, kpa: float) -> tuple:
+        return (f"{t_s:.4f}", phase, f"{setpoint_kpa:.3f}", str(int(counts10)), f"{kpa:.3f}")
+
     def csv_rows(self):
-        yield ("time_s", "phase", "setpoint_kpa", "counts10", "kPa")
+        yield self.CSV_HEADER
         for i in range(len(self.t_s)):
-            yield (f"{self.t_s[i]:.4f}", self.phase[i], f"{self.reference_kpa[i]:.3f}",
-                   str(int(self.counts10[i])), f"{self.kpa[i]:.3f}")
+            yield self.csv_row(self.t_s[i], self.phase[i], self.reference_kpa[i], self.counts10[i], self.kpa[i])
 
 
 def hold_band_kpa(setpoint_kpa: float, half_band: int, kpa_per_count: float) -> float:
@@ -288,8 +293,10 @@ def triangle(t: float, period_s: float, top: float) -> float:
 def profile_test(firmata: Firmata, address: int, *, levels: Sequence[float] = PAPER_PROFILE_LEVELS_KPA,
                  hold_s: float = 5.0, ramp_s: float = 45.0, ramp_top_kpa: float | None = None,
                  interval_ms: int = DEFAULT_INTERVAL_MS, half_band: int = PAPER_HALF_BAND,
-                 ramp_update_s: float | None = None, progress: Progress = _quiet) -> ProfileResult:
-    """Fig. D.6 on the regulator at `address`."""
+                 ramp_update_s: float | None = None, progress: Progress = _quiet,
+                 on_row: Callable[[tuple], None] | None = None) -> ProfileResult:
+    """Fig. D.6 on the regulator at `address`; `on_row` gets each sample's CSV row (``ProfileResult``)
+    as it arrives, so a run that fails keeps what it measured."""
     reg = Regulator(firmata, address)
     top = max(levels) if ramp_top_kpa is None else ramp_top_kpa
     for level in list(levels) + [top]:
@@ -303,6 +310,15 @@ def profile_test(firmata: Firmata, address: int, *, levels: Sequence[float] = PA
     c_all: list[int] = []
     phase_all: list[str] = []
     holds: list[HoldResult] = []
+
+    def record(t: float, ref: float, s: Sample, phase: str) -> None:
+        t_all.append(t)
+        ref_all.append(ref)
+        y_all.append(s.kpa)
+        c_all.append(s.counts10)
+        phase_all.append(phase)
+        if on_row is not None:
+            on_row(ProfileResult.csv_row(t, phase, ref, s.counts10, s.kpa))
     stream = PressureStream(firmata, [address], interval_ms)
     with stream:
         try:
@@ -315,7 +331,11 @@ def profile_test(firmata: Firmata, address: int, *, levels: Sequence[float] = PA
                 progress(f"hold {level:g} kPa")
                 counts = reg.set_setpoint(level)
                 t0 = stream.now_s()
-                samples = _samples_of(stream.run_for(hold_s), address)
+                samples = []
+                for s in stream.iter_for(hold_s):
+                    if s.address == address:
+                        samples.append(s)
+                        record(s.t_s - start, level, s, f"hold{i}")
                 t = np.array([s.t_s - t0 for s in samples])
                 y = np.array([s.kpa for s in samples])
                 band = hold_band_kpa(level, half_band, reg.transfer.kpa_per_adresh)
@@ -326,12 +346,6 @@ def profile_test(firmata: Firmata, address: int, *, levels: Sequence[float] = PA
                     after = y[t >= ts] - level
                     mean_e, max_e = float(after.mean()), float(np.abs(after).max())
                 holds.append(HoldResult(level, counts, ts, mean_e, max_e))
-                for s in samples:
-                    t_all.append(s.t_s - start)
-                    ref_all.append(level)
-                    y_all.append(s.kpa)
-                    c_all.append(s.counts10)
-                    phase_all.append(f"hold{i}")
             progress(f"ramp 0 → {top:g} → 0 kPa over {ramp_s:g} s")
             t_ramp0 = stream.now_s()
             last_update = -math.inf
@@ -358,11 +372,7 @@ def profile_test(firmata: Firmata, address: int, *, levels: Sequence[float] = PA
                 ramp_t.append(t_s)
                 ramp_ref.append(ref)
                 ramp_y.append(s.kpa)
-                t_all.append(s.t_s - start)
-                ref_all.append(ref)
-                y_all.append(s.kpa)
-                c_all.append(s.counts10)
-                phase_all.append("ramp")
+                record(s.t_s - start, ref, s, "ramp")
         finally:
             _leave_vented([reg])
     ramp_error = metrics.tracking_error(ramp_y, ramp_ref)
@@ -401,17 +411,25 @@ class DisturbanceResult:
                 "release_plateau_kpa", "release_recovery_s", "final_error_kpa")
         return {k: getattr(self, k) for k in keys}
 
+    CSV_HEADER = ("time_s", "phase", "servo_kPa", "manual_kPa")
+
+    @staticmethod
+    def csv_row(t_s: float, phase: str, kpa: float, manual_kpa: float) -> tuple:
+        return (f"{t_s:.4f}", phase, f"{kpa:.3f}", f"{manual_kpa:.3f}")
+
     def csv_rows(self):
-        yield ("time_s", "phase", "servo_kPa", "manual_kPa")
+        yield self.CSV_HEADER
         for i in range(len(self.t_s)):
-            yield (f"{self.t_s[i]:.4f}", self.phase[i], f"{self.kpa[i]:.3f}", f"{self.manual_kpa[i]:.3f}")
+            yield self.csv_row(self.t_s[i], self.phase[i], self.kpa[i], self.manual_kpa[i])
 
 
 def disturbance_test(firmata: Firmata, servo: int, manual: int, *, setpoint_kpa: float = 103.0,
                      interval_ms: int = DEFAULT_INTERVAL_MS, settle_s: float = 3.0, pulse_s: float = 1.0,
                      recover_s: float = 2.0, half_band: int = PAPER_HALF_BAND,
-                     progress: Progress = _quiet) -> DisturbanceResult:
-    """Fig. D.7: `servo` holds `setpoint_kpa`; `manual` (same actuator) inflates, then vents."""
+                     progress: Progress = _quiet, on_row: Callable[[tuple], None] | None = None
+                     ) -> DisturbanceResult:
+    """Fig. D.7: `servo` holds `setpoint_kpa`; `manual` (same actuator) inflates, then vents.
+    `on_row` gets each servo sample's CSV row (``DisturbanceResult``) as it arrives."""
     if servo == manual:
         raise ValueError("the servo and the manual regulator must be two different addresses")
     rs, rm = Regulator(firmata, servo), Regulator(firmata, manual)
@@ -444,7 +462,7 @@ def disturbance_test(firmata: Firmata, servo: int, manual: int, *, setpoint_kpa:
                 if state is not None:
                     rm.set_state(state)
                 starts[name] = stream.now_s() - t0
-                for s in stream.run_for(dur):
+                for s in stream.iter_for(dur):
                     if s.address == manual:
                         last_manual = s.kpa
                         continue
@@ -452,6 +470,8 @@ def disturbance_test(firmata: Firmata, servo: int, manual: int, *, setpoint_kpa:
                     y_list.append(s.kpa)
                     m_list.append(last_manual)
                     ph_list.append(name)
+                    if on_row is not None:
+                        on_row(DisturbanceResult.csv_row(s.t_s - t0, name, s.kpa, last_manual))
         finally:
             _leave_vented([rs, rm])
     t = np.array(t_list)

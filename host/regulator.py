@@ -46,7 +46,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Iterable, Iterator, Sequence
 
 from host.errors import FirmataError, NoDevice
 from host.firmata import I2C_REPLY, MAX_I2C_QUERIES, Firmata, I2CReply, malformed_of
@@ -378,23 +378,26 @@ class PressureStream(ReportStream):
         return Sample(t, self.tick, reply.address, counts, self.transfer.kpa_from_counts10(counts))
 
     def run_for(self, seconds: float) -> list[Sample]:
-        """Samples until the cadence has advanced by `seconds` (⌈seconds / interval⌉ ticks past
-        the latest tick received; from tick 0 if nothing was received yet). Returns as soon as
-        every address has reported for the last tick, so the caller acts right after it."""
-        out: list[Sample] = []
+        """The samples of :meth:`iter_for`, as a list."""
+        return list(self.iter_for(seconds))
+
+    def iter_for(self, seconds: float) -> Iterator[Sample]:
+        """Samples, each as it arrives, until the cadence has advanced by `seconds` (⌈seconds /
+        interval⌉ ticks past the latest tick received; from tick 0 if nothing was received yet).
+        Ends as soon as every address has reported for the last tick, so the caller acts right
+        after it."""
         if self.tick < 0:
-            out.append(self.next())
+            yield self.next()
         end_tick = self.tick + max(1, math.ceil(seconds / self.interval_s - 1e-9))
         everyone = set(self.addresses)
         while True:
             s = self.next()
             if s.tick > end_tick:  # a report of the tick after: leave it for the next caller
                 self._pending.appendleft(s)
-                break
-            out.append(s)
+                return
+            yield s
             if s.tick == end_tick and self._seen >= everyone and not self._pending:
-                break
-        return out
+                return
 
 
 def check_interval(interval_ms: int, n_addresses: int = 1) -> int:

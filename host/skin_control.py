@@ -281,23 +281,29 @@ class TrackResult:
     max_psi: float
     events: list[str] = field(default_factory=list)
 
-    def csv_rows(self) -> Iterable[tuple]:
+    @staticmethod
+    def csv_header(skins: Sequence[int]) -> tuple[str, ...]:
         head = ["time_s"]
-        for s in self.segments:
-            n = s.skin
+        for n in skins:
             head += [f"kxd_{n}", f"kyd_{n}", f"kx_{n}", f"ky_{n}", *(f"p{i}_{n}_psi" for i in (1, 2, 3, 4)),
                      f"clamped_{n}", f"sensors_{n}", f"kx_true_{n}", f"ky_true_{n}"]
-        yield tuple(head)
+        return tuple(head)
 
+    def csv_row(self, k: int) -> tuple:
+        """Frame k of every segment."""
         def f(x, d=4):
             return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
+        row = [f"{self.segments[0].t_s[k]:.3f}"]
+        for s in self.segments:
+            row += [f(s.kxd[k]), f(s.kyd[k]), f(s.kx[k]), f(s.ky[k]), *(f(p, 3) for p in s.p[k]),
+                    "".join(str(i + 1) for i, v in enumerate(s.saturated[k]) if v), s.sensors[k],
+                    f(s.kx_true[k]), f(s.ky_true[k])]
+        return tuple(row)
+
+    def csv_rows(self) -> Iterable[tuple]:
+        yield self.csv_header([s.skin for s in self.segments])
         for k in range(min(len(s) for s in self.segments)):
-            row = [f"{self.segments[0].t_s[k]:.3f}"]
-            for s in self.segments:
-                row += [f(s.kxd[k]), f(s.kyd[k]), f(s.kx[k]), f(s.ky[k]), *(f(p, 3) for p in s.p[k]),
-                        "".join(str(i + 1) for i, v in enumerate(s.saturated[k]) if v), s.sensors[k],
-                        f(s.kx_true[k]), f(s.ky_true[k])]
-            yield tuple(row)
+            yield self.csv_row(k)
 
     def report(self, band: float | None = None) -> list[dict[str, Any]]:
         return [segment_report(s, self.reference, band, self.max_psi) for s in self.segments]
@@ -449,8 +455,10 @@ def _venting(skins: Sequence[Skin], what: str):
 def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequence[Reference],
           controller: str, *, kb_n_m2: float | None | Sequence[float | None] = None, max_psi: float = MAX_PSI,
           truth: bool = False, kp: float = KP, kd: float = KD,
-          progress: Callable[[str], None] = lambda s: None) -> TrackResult:
-    """Run one controller per segment over `reference` (one for all, or one per skin)."""
+          progress: Callable[[str], None] = lambda s: None,
+          on_row: Callable[[tuple], None] | None = None) -> TrackResult:
+    """Run one controller per segment over `reference` (one for all, or one per skin); `on_row` gets
+    each frame's CSV row (``TrackResult.csv_row``) as it is recorded, so a run that stops keeps it."""
     refs = list(reference) if isinstance(reference, (list, tuple)) else [reference] * len(skins)
     kbs = list(kb_n_m2) if isinstance(kb_n_m2, (list, tuple)) else [kb_n_m2] * len(skins)
     if len(refs) != len(skins) or len(kbs) != len(skins):
@@ -490,6 +498,8 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
                     kt = truths[k] if truths is not None else (math.nan, math.nan)
                     tr.kx_true.append(kt[0])
                     tr.ky_true.append(kt[1])
+                if on_row is not None:
+                    on_row(result.csv_row(len(traces[0]) - 1))
     result.events += lost.events
     for a in sorted(lost.addresses):
         result.events.append(f"{lost.skin_of(a).sensors[a].name}: estimation continued on the remaining sensors "

@@ -24,8 +24,11 @@ def test_converter_lost_mid_run_stops_both_coils_and_says_so(bench):
     rig = board.port.rig
     adc = rig.adcs["adc"]
     rig.sim.call_at(rig.sim.now + 6 * S, rig.bus.detach, adc)      # the ADS1115's wires come off
+    rows = []
     with pytest.raises(ControlStopped) as e:
-        run_closed_loop(board, cal, step(30.0, 20.0), PAPER_GAINS["prismatic"])
+        run_closed_loop(board, cal, step(30.0, 20.0), PAPER_GAINS["prismatic"], on_row=rows.append)
+    # the rows recorded until then reached the caller as they came (the CLI's --csv keeps them)
+    assert 55 <= len(rows) <= 61 and rows[0][:3] == ("0.000", "step +30°", "30.000") and float(rows[-1][0]) < 6.1
     text = str(e.value)
     assert "\n" not in text and "0x48" in text and "set to 0" in text
     pins = rig.uno.pins

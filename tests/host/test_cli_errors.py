@@ -156,6 +156,35 @@ def test_a_result_file_failing_to_close_does_not_hide_the_error_that_ended_the_r
     assert code == 1 and one_line(err) == "softloop: error: no device ACKs at I2C address 99 (0x63)"
 
 
+@pytest.mark.parametrize("argv", [
+    ["regulator", "profile", "50"],
+    ["log", "50", "--duration", "1"],
+    ["regulator", "disturbance", "38", "50"],
+])
+def test_a_run_that_fails_before_its_first_row_leaves_an_existing_csv_alone(capsys, tmp_path, argv):
+    keep = tmp_path / "keep.csv"
+    keep.write_text("yesterday's run\n")
+    code, out, err = run(capsys, "--port", "softloop://regulator-bench", *argv, "--csv", str(keep))
+    assert code == 1 and one_line(err) == "softloop: error: no device ACKs at I2C address 50 (0x32)"
+    assert keep.read_text() == "yesterday's run\n"
+
+
+def test_a_csv_in_a_directory_that_cannot_be_written_is_refused_before_the_run(capsys, tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):          # root writes anywhere, but not into /proc/sys
+            locked = Path("/proc/sys")
+            if not locked.is_dir() or os.access(locked, os.W_OK):
+                pytest.skip("no directory here that this user cannot write")
+        code, out, err = run(capsys, "--port", NO_PORT, "log", "38", "--duration", "1", "--csv",
+                             str(locked / "log.csv"))
+        assert code == 2 and one_line(err) == f"softloop: error: cannot write {locked / 'log.csv'}: permission denied"
+    finally:
+        (tmp_path / "locked").chmod(0o700)
+
+
 def test_an_os_error_no_command_expected_is_one_line(capsys, monkeypatch):
     import host.cli as cli
 

@@ -283,12 +283,15 @@ def test_losing_both_sensors_of_an_axis_stops_and_vents(dragon):
     targets = [_board_target(rig, a) for a in (21, 23)]
     for t in targets:
         rig.sim.call_at(rig.sim.now + 3 * S, rig.bus.detach, t)
+    rows = []
     try:
         with pytest.raises(ControlStopped) as e:
-            track(dragon.board, dragon.skins, step(1.0, 0.0, 6.0, 1.0), "combined")
+            track(dragon.board, dragon.skins, step(1.0, 0.0, 6.0, 1.0), "combined", on_row=rows.append)
     finally:
         for t in targets:
             rig.bus.attach(t)
+    # the frames recorded until then reached the caller as they came (the CLI's --csv keeps them)
+    assert 25 <= len(rows) <= 31 and float(rows[-1][0]) < 3.1 and rows[-1][1:3] == ("1.0000", "0.0000")
     text = str(e.value)
     assert "\n" not in text and "vertical sensor 2" in text and "vertical sensor 4" in text
     assert "actuators vented" in text
