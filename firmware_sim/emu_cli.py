@@ -223,14 +223,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         return _run(args)
     except CliError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
+        print(f"{PROG}: error: {' '.join(str(e).split())}", file=sys.stderr)
         return e.status
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:
         return 1
     except Exception as e:  # a failure inside the emulation: still one line
-        print(f"{PROG}: error: {type(e).__name__}: {e}", file=sys.stderr)
+        print(f"{PROG}: error: {type(e).__name__}: {' '.join(str(e).split())}", file=sys.stderr)
         return 1
 
 

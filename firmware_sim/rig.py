@@ -50,6 +50,7 @@ import numpy as np
 from bus.clock import Simulator
 from bus.i2c import DuplicateAddress, I2CBus
 from firmware_sim.ads1115 import ADS1115
+from firmware_sim.asdx import PARTS as ASDX_PARTS
 from firmware_sim.arduino.pins import PWM_FREQUENCY_HZ
 from firmware_sim.arduino.uno import Sketch, Uno
 from firmware_sim.beam_link import REFERENCE, AdcInputs, AngleJigControl, AngleScaleReader, BeamLink
@@ -138,26 +139,53 @@ class _Locator:
             if s.startswith("[[") and s.endswith("]]"):
                 current = s[2:-2].strip()
                 seen[current] = seen.get(current, -1) + 1
-                if table == current and index == seen[current] and key is None:
+                if table == current and index in (None, seen[current]) and key is None:
                     return n
             elif s.startswith("[") and s.endswith("]"):
                 current = s[1:-1].strip()
                 if table == current and key is None:
                     return n
-            elif key is not None and "=" in s and s.split("=", 1)[0].strip() == key:
+            elif key is not None and "=" in s and self._key_of(s) == key:
                 in_table = current == table and (index is None or seen.get(current) == index)
                 if in_table or (table is None and current is None):
                     return n
         return None
 
+    @staticmethod
+    def _key_of(line: str) -> str:
+        """The first part of a line's key: `"address" = 1` and `foo.bar = 1` give address and foo."""
+        return line.split("=", 1)[0].strip().split(".", 1)[0].strip().strip('"').strip("'")
+
+    def mention(self, name: str) -> int | None:
+        """The first table header that opens `name` ([name], [[name]], [name.sub]), else the top-level
+        key that sets it (a dotted or inline-table key): where a structure the loader refuses is."""
+        for n, raw in enumerate(self.lines, 1):
+            s = raw.strip()
+            head = s.lstrip("[").rstrip("]").strip()
+            if s.startswith("[") and (head == name or head.startswith(name + ".")):
+                return n
+        for n, raw in enumerate(self.lines, 1):
+            s = raw.strip()
+            if s.startswith("["):
+                return None                     # past the top level
+            if "=" in s and self._key_of(s) == name:
+                return n
+        return None
+
     def error(self, message: str, table=None, index=None, key=None) -> RigError:
         n = self.line(table, index, key)
+        if n is None and key is None and table is not None:
+            n = self.mention(table)
+        if n is None and key is not None and table is None:
+            n = self.mention(key)
         where = f"{self.path}:{n}" if n else f"{self.path}"
         return RigError(f"{where}: {message}")
 
 
 def _coerce(value: Any, kind: type, what: str) -> Any:
     if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not np.isfinite(value):    # TOML has nan and inf; no quantity of a rig is either
+            raise TypeError(f"{what} must be a finite number, got {value!r}")
         return float(value)
     if kind is int and isinstance(value, int) and not isinstance(value, bool):
         return value
@@ -171,19 +199,26 @@ def _parse_override(text: str, kind: type, what: str) -> Any:
         if kind is int:
             return int(text, 0)
         if kind is float:
-            return float(text)
+            value = float(text)
+        else:
+            return text
     except ValueError:
         raise RigError(f"override {what}: {text!r} is not a {kind.__name__}") from None
-    return text
+    if not np.isfinite(value):
+        raise RigError(f"override {what}: {text!r} is not a finite number")
+    return value
 
 
 def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | None = None) -> tuple[Path, dict]:
     """Read, validate and override a rig file; returns its path and the normalised config."""
     path = resolve(spec)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except OSError as e:
         raise RigError(f"{path}: cannot read ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise RigError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02X} at offset {e.start}): "
+                       "a rig file is TOML") from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -302,6 +337,9 @@ def _check(cfg: dict, loc: _Locator) -> None:
         if r["actuator"] not in actuators:
             raise loc.error(f"regulator {r['name']!r} feeds unknown actuator {r['actuator']!r}",
                             "regulator", i, "actuator")
+        if r["sensor"] not in ASDX_PARTS:
+            raise loc.error(f"unknown ASDX part {r['sensor']!r} (known: {', '.join(sorted(ASDX_PARTS))})",
+                            "regulator", i, "sensor")
         for k in ("supply_kpa", "tube_length_m", "tube_bore_m"):
             if not r[k] > 0:
                 raise loc.error(f"{k} must be positive, got {r[k]}", "regulator", i, k)
@@ -406,8 +444,11 @@ def load_sketch(spec: str) -> type[Sketch]:
         else:
             name = spec if "." in spec else f"{SKETCH_PACKAGE}.{spec}"
             module = importlib.import_module(name)
-    except ImportError as e:
-        raise RigError(f"cannot load sketch {spec!r}: {e}") from None
+    except RigError:
+        raise
+    except Exception as e:     # not found, a syntax error, a module that raises on import: one line
+        text = " ".join(str(e).split())
+        raise RigError(f"cannot load sketch {spec!r}: {type(e).__name__}: {text}") from None
     sketch = getattr(module, "SKETCH", None)
     if not (isinstance(sketch, type) and issubclass(sketch, Sketch)):
         raise RigError(f"sketch {spec!r} defines no SKETCH (a firmware_sim.arduino.Sketch subclass)")
@@ -506,7 +547,12 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
     path, cfg = load_config(spec, overrides, seed)
     sim = Simulator() if sim is None else sim
     bus = I2CBus(lambda: sim.now, clock_hz=cfg["bus"]["clock_hz"], trace=trace)
-    uno = Uno(sim, bus, load_sketch(cfg["uno"]["sketch"]))
+    try:
+        sketch = load_sketch(cfg["uno"]["sketch"])
+    except RigError as e:
+        raise _Locator(path, path.read_text(errors="replace")).error(f"uno.sketch: {e}", "uno", None, "sketch") \
+            from None
+    uno = Uno(sim, bus, sketch)
     regulators: dict[str, PicRegulator] = {}
     for r in cfg["regulator"]:
         board = PicRegulator(r["name"], r["profile"], r["address"], rng=device_rng(cfg["seed"], r["name"]),

@@ -140,7 +140,7 @@ def _common(parser: argparse.ArgumentParser, *, suppress: bool) -> None:
                         help=f"serial port or URL (default: ${PORT_ENV})")
     parser.add_argument("--json", action="store_true", default=d(False),
                         help="print one JSON document instead of a table")
-    parser.add_argument("--timeout", type=positive_float, default=d(DEFAULT_REPLY_TIMEOUT_S), metavar="S",
+    parser.add_argument("--timeout", type=seconds, default=d(DEFAULT_REPLY_TIMEOUT_S), metavar="S",
                         help=f"seconds to wait for a Firmata answer (default {DEFAULT_REPLY_TIMEOUT_S:g})")
 
 
@@ -199,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--setpoints", type=setpoint_list, metavar="LIST",
                        default=list(protocols.PAPER_SETPOINTS_KPA),
                        help="comma-separated set points in kPa (default 34,69,103,138,172)")
-        q.add_argument("--duration", type=positive_float, default=30.0, metavar="S",
+        q.add_argument("--duration", type=seconds, default=30.0, metavar="S",
                        help="seconds recorded per trial (default 30, as in the paper)")
         q.add_argument("--trials", type=positive_int, default=1, metavar="N", help="trials per set point")
         q.add_argument("--interval-ms", type=interval_arg, default=DEFAULT_INTERVAL_MS, metavar="MS",
@@ -213,8 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     q = leaf(rsub, "profile", "Fig. D.6: 5 s holds at 0..172 kPa up and down, then a 45 s ramp")
     q.add_argument("address", type=address_arg, metavar="ADDRESS")
     q.add_argument("--csv", metavar="FILE", help="write the trace (time_s, phase, setpoint_kpa, counts10, kPa)")
-    q.add_argument("--hold", type=positive_float, default=5.0, metavar="S", help="seconds per hold (default 5)")
-    q.add_argument("--ramp", type=positive_float, default=45.0, metavar="S", help="ramp duration (default 45)")
+    q.add_argument("--hold", type=seconds, default=5.0, metavar="S", help="seconds per hold (default 5)")
+    q.add_argument("--ramp", type=seconds, default=45.0, metavar="S", help="ramp duration (default 45)")
     q.add_argument("--interval-ms", type=interval_arg, default=DEFAULT_INTERVAL_MS, metavar="MS")
     q.set_defaults(func=cmd_profile)
 
@@ -228,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     q = leaf(sub, "log", "stream pressure readings to CSV (time_s, address, counts10, kPa)")
     q.add_argument("addresses", type=address_arg, nargs="+", metavar="ADDRESS")
-    q.add_argument("--duration", type=positive_float, required=True, metavar="S")
+    q.add_argument("--duration", type=seconds, required=True, metavar="S")
     q.add_argument("--csv", metavar="FILE|-", help="CSV file, or - for stdout (the default)")
     q.add_argument("--interval-ms", type=interval_arg, default=DEFAULT_INTERVAL_MS, metavar="MS")
     q.set_defaults(func=cmd_log)
@@ -735,6 +735,25 @@ def nonnegative_float(text: str) -> float:
     return value
 
 
+#: the longest time an option takes (s): a week. Longer is a typo (`--duration 1e300`) or a run better
+#: split in several; in fast mode a week of virtual time already takes hours of wall time
+MAX_SECONDS = 7 * 24 * 3600.0
+
+
+def seconds(text: str) -> float:
+    value = positive_float(text)
+    if value > MAX_SECONDS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_SECONDS:g} s (a week), got {text}")
+    return value
+
+
+def nonnegative_seconds(text: str) -> float:
+    value = nonnegative_float(text)
+    if value > MAX_SECONDS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_SECONDS:g} s (a week), got {text}")
+    return value
+
+
 def _check_writable(path: str | None) -> None:
     """Refuse an output file whose directory does not exist, before an experiment runs (exit 2)."""
     if path is None or path == "-":
@@ -770,9 +789,9 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--out", metavar="FILE", help="save the calibration as JSON (read by --calibration)")
     q.add_argument("--repetitions", type=positive_int, default=3, metavar="N", help="per angle (default 3)")
     q.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the randomized order (default 0)")
-    q.add_argument("--settle", type=nonnegative_float, default=0.5, metavar="S",
+    q.add_argument("--settle", type=nonnegative_seconds, default=0.5, metavar="S",
                    help="seconds before reading each angle (default 0.5)")
-    q.add_argument("--average", type=positive_float, default=1.0, metavar="S",
+    q.add_argument("--average", type=seconds, default=1.0, metavar="S",
                    help="seconds of readings averaged per angle (default 1)")
     q.add_argument("--beam", choices=sorted(PAPER_GAINS),
                    help="which beam this is (recorded; pid then takes the thesis's optimal gains for it)")
@@ -788,7 +807,7 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--coil", choices=["a", "b"], required=True, help="a: pin 5, towards +θ; b: pin 6, towards −θ")
     q.add_argument("--pwm", type=pwm_arg, default=30, metavar="N", help="PWM 0..255 (default 30)")
     q.add_argument("--ramp", action="store_true", help="ramp the PWM from 0 to --pwm over the duration")
-    q.add_argument("--duration", type=positive_float, default=90.0, metavar="S", help="seconds (default 90)")
+    q.add_argument("--duration", type=seconds, default=90.0, metavar="S", help="seconds (default 90)")
     q.add_argument("--calibration", metavar="FILE", help="calibration (from beam calibrate) to log angles")
     max_pwm(q)
     q.add_argument("--band", type=positive_float, metavar="DEG",
@@ -809,8 +828,8 @@ def _add_beam_commands(sub, leaf) -> None:
     target = q.add_mutually_exclusive_group(required=True)
     target.add_argument("--step", type=_number, metavar="DEG", help="step from 0° to DEG")
     target.add_argument("--ramp", type=_number, metavar="DEG", help="ramp from 0° to DEG")
-    q.add_argument("--ramp-time", type=positive_float, metavar="S", help="ramp duration (default: --duration)")
-    q.add_argument("--duration", type=positive_float, default=90.0, metavar="S", help="seconds (default 90)")
+    q.add_argument("--ramp-time", type=seconds, metavar="S", help="ramp duration (default: --duration)")
+    q.add_argument("--duration", type=seconds, default=90.0, metavar="S", help="seconds (default 90)")
     gains(q)
     max_pwm(q)
     q.add_argument("--band", type=positive_float, metavar="DEG",
@@ -826,7 +845,7 @@ def _add_beam_commands(sub, leaf) -> None:
     q.add_argument("--kp", type=gain_list, metavar="LIST", help="kp values (default 10,15,20)")
     q.add_argument("--ki", type=gain_list, metavar="LIST", help="ki values (default 0.1,0.4,0.8)")
     q.add_argument("--kd", type=gain_list, metavar="LIST", help="kd values (default 0.1,0.4,0.8)")
-    q.add_argument("--off", type=nonnegative_float, default=OFF_BETWEEN_S, metavar="S",
+    q.add_argument("--off", type=nonnegative_seconds, default=OFF_BETWEEN_S, metavar="S",
                    help=f"seconds with both coils off before each signal (default {OFF_BETWEEN_S:g})")
     q.add_argument("--seed", type=int, metavar="N",
                    help="softloop:// only: every gain set runs on a fresh bench with seed N (default: the "
@@ -1128,9 +1147,9 @@ def _add_skin_commands(sub, leaf) -> None:
     q = leaf(ssub, "learn", "learn the bending stiffness: each actuator at 15.0, 18.5, 22.0 psi (eq. 7.2, 7.4.2)")
     q.add_argument("--calibration", metavar="FILE", required=True, help="calibration from skin calibrate")
     q.add_argument("--out", metavar="FILE", help="save the calibration with the learned Kb (may be the same file)")
-    q.add_argument("--settle", type=positive_float, default=3.0, metavar="S", help="seconds per condition before "
+    q.add_argument("--settle", type=seconds, default=3.0, metavar="S", help="seconds per condition before "
                    "averaging (default 3)")
-    q.add_argument("--average", type=positive_float, default=1.0, metavar="S", help="seconds averaged (default 1)")
+    q.add_argument("--average", type=seconds, default=1.0, metavar="S", help="seconds averaged (default 1)")
     q.set_defaults(func=cmd_skin_learn)
 
     q = leaf(ssub, "estimate", "hold pressures and estimate the state (eqs. 6.1, 6.2, 7.1); Table 7.1")
@@ -1139,8 +1158,8 @@ def _add_skin_commands(sub, leaf) -> None:
     which.add_argument("--pressures", type=psi_list, metavar="LIST",
                        help="psi of actuators 1-4, e.g. 20,0,0,0 (skins separated by ;); default all 0")
     which.add_argument("--table-7-1", action="store_true", help="the seven states of Table 7.1 (skin 1)")
-    q.add_argument("--settle", type=positive_float, default=3.0, metavar="S", help="seconds before averaging (default 3)")
-    q.add_argument("--average", type=positive_float, default=1.0, metavar="S", help="seconds averaged (default 1)")
+    q.add_argument("--settle", type=seconds, default=3.0, metavar="S", help="seconds before averaging (default 3)")
+    q.add_argument("--average", type=seconds, default=1.0, metavar="S", help="seconds averaged (default 1)")
     q.set_defaults(func=cmd_skin_estimate)
 
     q = leaf(ssub, "track", "follow a reference with feedforward (7.5-7.7), PD feedback (7.8) or both, at 10 Hz")
@@ -1151,7 +1170,7 @@ def _add_skin_commands(sub, leaf) -> None:
     q.add_argument("--kb", type=kb_kn_mm2, metavar="KN_MM2",
                    help="bending stiffness of a generalized model (7.4.2 uses 60 kN mm^2); default: the learned one")
     q.add_argument("--learn", action="store_true", help="run the learning sequence first (as 7.4.2 did each run)")
-    q.add_argument("--duration", type=positive_float, metavar="S", help="seconds (default: step 10, others 40)")
+    q.add_argument("--duration", type=seconds, metavar="S", help="seconds (default: step 10, others 40)")
     q.add_argument("--kappa", type=nonnegative_float, metavar="PER_M",
                    help="step curvature (default 1) or largest spiral curvature (default 4)")
     q.add_argument("--phi", type=_number, metavar="DEG", help="step direction (default 0°: +kappa_x)")

@@ -307,7 +307,12 @@ class Serial(SerialBase):
         if size <= 0:
             return b""
         with self._lock:
-            return self._read(size, self._deadline())
+            try:
+                return self._read(size, self._deadline())
+            except SerialException:
+                raise
+            except Exception as e:
+                raise self._failed(e) from e
 
     def read_until(self, expected: bytes = LF, size: int | None = None) -> bytes:
         """As pyserial's, with one virtual `timeout` for the whole line (not one per byte)."""
@@ -318,7 +323,12 @@ class Serial(SerialBase):
         with self._lock:
             deadline = self._deadline()
             while size is None or len(line) < size:
-                c = self._read(1, deadline)
+                try:
+                    c = self._read(1, deadline)
+                except SerialException:
+                    raise
+                except Exception as e:
+                    raise self._failed(e) from e
                 if not c:
                     break
                 line += c
@@ -331,9 +341,19 @@ class Serial(SerialBase):
         if not self.is_open:
             raise PortNotOpenError()
         with self._lock:
-            self._drain_inbox()
-            self._sim.run(until=self._sim.now + byte_time_ns(self._baudrate))
+            try:
+                self._drain_inbox()
+                self._sim.run(until=self._sim.now + byte_time_ns(self._baudrate))
+            except Exception as e:
+                raise self._failed(e) from e
             return len(self._rx)
+
+    def _failed(self, exc: Exception) -> SerialException:
+        """An exception from inside the emulation (a defect of the emulator, never of the bytes the
+        host sent): the port fails as a real one would, in one line that says where."""
+        text = " ".join(str(exc).split())
+        return SerialException(f"{self._port}: the emulated rig failed at t = {self._sim.now / 1e9:.6f} s "
+                               f"(virtual): {type(exc).__name__}: {text}")
 
     def cancel_read(self) -> None:
         self._cancel_read = True
@@ -353,6 +373,8 @@ class Serial(SerialBase):
             try:
                 self._drain_inbox()
                 self._inject(data)
+            except Exception as e:
+                raise self._failed(e) from e
             finally:
                 self._lock.release()
         else:

@@ -98,6 +98,26 @@ def test_missing_entry_point_is_a_clear_error(monkeypatch):
         protocol_softloop.Serial("softloop://regulator-bench")
 
 
+def test_a_failure_inside_the_emulation_fails_the_port_in_one_line():
+    """A defect of the emulator (here an event that raises) is not the host's doing: the port fails
+    as a real one would, one SerialException naming the virtual instant, whichever call met it."""
+    def boom():
+        raise ZeroDivisionError("division\nby zero")
+    for call in (lambda p: p.read(100), lambda p: p.read_until(b"never"), lambda p: p.in_waiting):
+        port = echo_port(timeout=5)
+        try:
+            port.read_until(b"\n")
+            port.rig.sim.call_at(port.rig.sim.now + 1000, boom)
+            with pytest.raises(SerialException) as e:
+                while True:
+                    call(port)
+            text = str(e.value)
+            assert "\n" not in text and text.startswith("softloop://echo: the emulated rig failed at t = ")
+            assert text.endswith("s (virtual): ZeroDivisionError: division by zero")
+        finally:
+            port.close()
+
+
 def test_rig_errors_become_serial_exceptions():
     with pytest.raises(SerialException, match="unknown rig 'nope'"):
         echo_port("softloop://nope")

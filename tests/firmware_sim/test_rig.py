@@ -98,6 +98,18 @@ def test_a_bare_field_names_the_one_table_or_kind_that_has_it(tmp_path):
     (GOOD.replace('address = 41', 'address = 141'), 18, "not 7-bit"),
     (GOOD.replace('address = 41\n', ''), 16, "missing required key 'address'"),
     (GOOD.replace('address = 40', 'address = "forty"'), 12, "address must be int"),
+    (GOOD + 'load_n = nan\n', 23, "load_n must be a finite number, got nan"),
+    (GOOD + 'rest_length_m = inf\n', 23, "rest_length_m must be a finite number, got inf"),
+    (GOOD.replace('actuator = "m"\n\n[[regulator]]', 'actuator = "m"\nsupply_kpa = inf\n\n[[regulator]]'), 15,
+     "supply_kpa must be a finite number"),
+    (GOOD + '\n[[stepper]]\nname = "s"\n', 24, "unknown table [stepper]"),
+    (GOOD.replace('seed = 3', 'seed = 3\nfoo = {bar = 1}'), 3, "unknown table [foo]"),
+    (GOOD.replace('seed = 3', 'seed = 3\nfoo.bar = 1'), 3, "unknown table [foo]"),
+    (GOOD.replace('[[actuator]]', '[actuator]'), 21, "[[actuator]] must be an array of tables"),
+    (GOOD.replace('actuator = "m"\n\n[[regulator]]', 'actuator = "m"\nsensor = "bogus"\n\n[[regulator]]'), 15,
+     "unknown ASDX part 'bogus'"),
+    (GOOD.replace('sketch = "standard_firmata"', 'sketch = "nope"'), 8, "uno.sketch: cannot load sketch 'nope'"),
+    (GOOD.replace('sketch = "standard_firmata"', 'sketch = "..x"'), 8, "uno.sketch: cannot load sketch '..x': "),
 ])
 def test_broken_rig_files_name_file_and_line(tmp_path, text, line, msg):
     path = write(tmp_path, text)
@@ -107,6 +119,30 @@ def test_broken_rig_files_name_file_and_line(tmp_path, text, line, msg):
     assert "\n" not in text_
     assert text_.startswith(f"{path}:{line}:"), text_
     assert msg in text_
+
+
+def test_a_rig_file_that_is_not_utf8_and_a_sketch_that_does_not_compile(tmp_path):
+    p = tmp_path / "bin.toml"
+    p.write_bytes(b'name = "t"\n\xff\xfe')
+    with pytest.raises(RigError, match=r"bin\.toml: not UTF-8 text \(byte 0xFF at offset 11\)"):
+        build_rig(str(p))
+    bad = tmp_path / "badsketch.py"
+    bad.write_text("def (:\n")
+    with pytest.raises(RigError) as e:
+        build_rig(write(tmp_path, GOOD.replace('sketch = "standard_firmata"', f'sketch = "{bad}"')))
+    assert "\n" not in str(e.value) and ":8: uno.sketch: cannot load sketch" in str(e.value)
+    assert "SyntaxError: invalid syntax" in str(e.value)
+    loud = tmp_path / "loud.py"
+    loud.write_text("raise RuntimeError('boom\\nsecond line')\n")
+    with pytest.raises(RigError) as e:
+        build_rig(write(tmp_path, GOOD.replace('sketch = "standard_firmata"', f'sketch = "{loud}"')))
+    assert str(e.value).endswith("RuntimeError: boom second line")
+
+
+def test_non_finite_overrides_are_refused(tmp_path):
+    for key, text in (("a.supply_kpa", "inf"), ("m.load_n", "nan")):
+        with pytest.raises(RigError, match=f"override {key}: '{text}' is not a finite number"):
+            build_rig(write(tmp_path, GOOD), {key: text})
 
 
 def test_unknown_rig_and_missing_file():
