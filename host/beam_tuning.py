@@ -191,12 +191,20 @@ class TuneResult:
                 "best": {**self.best.gains.as_dict(), "total_error": self.best.total, "index": self.best.index},
                 "eq42": self.fit.as_dict() if self.fit is not None else None, "eq42_note": self.fit_note}
 
+    @staticmethod
+    def csv_header(signals: Sequence[str]) -> tuple[str, ...]:
+        return ("index", "kp", "ki", "kd", *(f"error_{s}" for s in signals), "total_error", "fitted_error")
+
+    @staticmethod
+    def csv_row(r: GainResult, signals: Sequence[str], fitted: float | None = None) -> tuple:
+        return (r.index, f"{r.gains.kp:g}", f"{r.gains.ki:g}", f"{r.gains.kd:g}",
+                *(f"{r.errors.get(s, math.nan):.3f}" for s in signals), f"{r.total:.3f}",
+                "" if fitted is None else f"{fitted:.3f}")
+
     def csv_rows(self):
-        yield ("index", "kp", "ki", "kd", *(f"error_{s}" for s in self.signals), "total_error", "fitted_error")
+        yield self.csv_header(self.signals)
         for r in self.results:
-            yield (r.index, f"{r.gains.kp:g}", f"{r.gains.ki:g}", f"{r.gains.kd:g}",
-                   *(f"{r.errors.get(s, math.nan):.3f}" for s in self.signals), f"{r.total:.3f}",
-                   "" if self.fit is None else f"{self.fitted_error(r):.3f}")
+            yield self.csv_row(r, self.signals, None if self.fit is None else self.fitted_error(r))
 
 
 def port_with_seed(port: str, seed: int) -> str:
@@ -227,8 +235,10 @@ def tune(port: str, calibration: Calibration, *, grid: Sequence[Gains] | None = 
          signals: Sequence[ReferenceSignal] | None = None, off_s: float = OFF_BETWEEN_S,
          jobs: int = 1, seed: int | None = None, max_pwm: int = SAFE_MAX_PWM,
          timeout_s: float = DEFAULT_REPLY_TIMEOUT_S, board: Firmata | None = None,
-         progress: Callable[[str], None] = lambda s: None) -> TuneResult:
-    """Sect. 4.8's grid search on the bench at `port` (see the module docstring)."""
+         progress: Callable[[str], None] = lambda s: None,
+         on_result: Callable[[GainResult], None] | None = None) -> TuneResult:
+    """Sect. 4.8's grid search on the bench at `port` (see the module docstring); `on_result` gets
+    each gain set's result as it is measured (a search that fails keeps them)."""
     grid = list(gain_grid() if grid is None else grid)
     signals = list(signals_by_name(None) if signals is None else signals)
     check_program(thesis_program(signals, off_s))
@@ -253,6 +263,8 @@ def tune(port: str, calibration: Calibration, *, grid: Sequence[Gains] | None = 
         g = grid[res["index"]]
         progress(f"{len(done)}/{len(grid)}: kp {g.kp:g}, ki {g.ki:g}, kd {g.kd:g}: "
                  f"error {sum(res['errors'].values()):.1f}")
+        if on_result is not None:
+            on_result(GainResult(res["index"], g, res["errors"], res["port"]))
 
     if not emulated:
         own = board is None

@@ -1067,15 +1067,20 @@ def cmd_beam_tune(args, out: TextIO) -> int:
     from host.beam_calibration import load_calibration
     from host.beam_plot import plot_tuning
     from host.beam_references import signals_by_name
-    from host.beam_tuning import GRID_KD, GRID_KI, GRID_KP, gain_grid, tune
+    from host.beam_tuning import GRID_KD, GRID_KI, GRID_KP, TuneResult, gain_grid, tune
     signals = signals_by_name(args.signals)
     grid = gain_grid(args.kp or GRID_KP, args.ki or GRID_KI, args.kd or GRID_KD)
     _check_beam_outputs(args)
     cal = load_calibration(args.calibration)
     port = _port(args)
     _note_other_bench(cal, port)
-    res = tune(port, cal, grid=grid, signals=signals, off_s=args.off, jobs=args.jobs, seed=args.seed,
-               max_pwm=args.max_pwm, timeout_s=args.timeout, progress=_progress())
+    # a file gets each gain set's row as it is measured (a search that fails keeps them), then the
+    # whole grid with eq. 4.2's fitted errors once the search is done
+    names = [s.name for s in signals]
+    with _csv_rows(args.csv if args.csv != "-" else None, out, TuneResult.csv_header(names)) as on_row:
+        res = tune(port, cal, grid=grid, signals=signals, off_s=args.off, jobs=args.jobs, seed=args.seed,
+                   max_pwm=args.max_pwm, timeout_s=args.timeout, progress=_progress(),
+                   on_result=None if on_row is None else (lambda r: on_row(TuneResult.csv_row(r, names))))
     if _write_outputs(args, out, res.csv_rows(), lambda p: plot_tuning(res, p, "PID GAIN SEARCH")):
         return 0
     if args.json:

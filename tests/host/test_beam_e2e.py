@@ -291,10 +291,14 @@ def test_open_loop_ramp_csv_to_stdout(capsys):
 
 @emulated_only
 def test_tune_two_gain_sets_in_parallel(capsys, calibration_file, tmp_path):
-    png = tmp_path / "tune.png"
+    png, grid_csv = tmp_path / "tune.png", tmp_path / "grid.csv"
     doc = run_json(capsys, "--port", PORT, "beam", "tune", "--calibration", calibration_file, "--jobs", "2",
                    "--kp", "15,20", "--ki", "0.4", "--kd", "0.1", "--signals", "a", "--off", "2",
-                   "--seed", "11", "--plot", str(png))
+                   "--seed", "11", "--plot", str(png), "--csv", str(grid_csv))
+    rows = list(csv.reader(grid_csv.open()))
+    assert rows[0] == ["index", "kp", "ki", "kd", "error_a", "total_error", "fitted_error"]
+    assert sorted((r[1], float(r[5])) for r in rows[1:]) == sorted(
+        (f"{g['kp']:g}", pytest.approx(g["total_error"], abs=1e-3)) for g in doc["grid"])
     assert [(g["kp"], g["ki"], g["kd"]) for g in doc["grid"]] == [(15, 0.4, 0.1), (20, 0.4, 0.1)]
     assert [g["port"] for g in doc["grid"]] == [f"{PORT}?seed=11"] * 2   # one bench, fresh each time
     assert all(g["total_error"] > 0 for g in doc["grid"])
