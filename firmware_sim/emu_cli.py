@@ -30,6 +30,7 @@ built-in `firmware_sim.rig.build_rig` (rigs written in Python, and the tests' ec
 from __future__ import annotations
 
 import argparse
+import math
 import importlib
 import inspect
 import json
@@ -72,13 +73,24 @@ def _port_number(text: str) -> int:
     return port
 
 
+#: the longest run `--duration` takes (virtual s): a week, as the host CLI's time options
+MAX_DURATION_S = 7 * 24 * 3600.0
+
+
 def _positive(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a positive number: {text!r}")
+    return value
+
+
+def _duration(text: str) -> float:
+    value = _positive(text)
+    if value > MAX_DURATION_S:
+        raise argparse.ArgumentTypeError(f"at most {MAX_DURATION_S:g} s (a week), got {text}")
     return value
 
 
@@ -97,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bind", metavar="ADDR", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     p.add_argument("--speed", metavar="F", type=_positive, default=1.0,
                    help="virtual seconds per wall-clock second (default 1)")
-    p.add_argument("--duration", metavar="S", type=_positive, help="stop after S seconds of virtual time")
+    p.add_argument("--duration", metavar="S", type=_duration, help="stop after S seconds of virtual time")
     p.add_argument("--trace", metavar="FILE", help="write a JSON-lines trace of the port (and the rig) to FILE")
     p.add_argument("--builder", metavar="MODULE:FUNC",
                    help="build the rig with FUNC(spec, overrides, seed, sim) (default: the built-in rigs)")

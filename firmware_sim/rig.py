@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import math
 import tomllib
 import zlib
 from dataclasses import dataclass, field, replace
@@ -184,9 +185,13 @@ class _Locator:
 
 def _coerce(value: Any, kind: type, what: str) -> Any:
     if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-        if not np.isfinite(value):    # TOML has nan and inf; no quantity of a rig is either
+        try:
+            number = float(value)
+        except OverflowError:          # an integer beyond any float
+            number = math.inf
+        if not math.isfinite(number):  # TOML has nan and inf; no quantity of a rig is either
             raise TypeError(f"{what} must be a finite number, got {value!r}")
-        return float(value)
+        return number
     if kind is int and isinstance(value, int) and not isinstance(value, bool):
         return value
     if kind is str and isinstance(value, str):
@@ -204,7 +209,7 @@ def _parse_override(text: str, kind: type, what: str) -> Any:
             return text
     except ValueError:
         raise RigError(f"override {what}: {text!r} is not a {kind.__name__}") from None
-    if not np.isfinite(value):
+    if not math.isfinite(value):
         raise RigError(f"override {what}: {text!r} is not a finite number")
     return value
 

@@ -27,7 +27,7 @@ Choices where the seed is silent (stated, not hidden):
   instantaneous current. Against the mean current alone that is +0.24 % of heat at PWM 30 on pin
   5, and near the cap the clipped peaks take up to 3.8 % of it away (PWM 35, whose mean alone is
   right at 700 mA; 7.6 % on a 490 Hz pin). tests/firmware_sim/test_sma_driver.py checks the RMS
-  against the exact waveform (within 2e-4 for every duty). The
+  against the exact waveform (within 2e-4 at eleven duties from 1 to 254, through the cap). The
   ripple's own start-up after a change of duty (one filter time constant) is not followed, and
   the shared supply sees the RMS demands.
 - The MOSFET's saturation is a hard limit, not a soft knee.
@@ -94,6 +94,9 @@ class SmaDriver:
         self._target_v = 0.0      # the PWM's mean voltage since _t0
         self._ripple: list[float] = []     # the filtered ripple's samples about the mean (V) ...
         self._weights: list[float] = []    # ... and their shares of the PWM period
+        self._ripple_ms = 0.0              # their mean square (V^2)
+        self._ripple_lo = 0.0              # and extremes (V): between them the RMS is closed-form
+        self._ripple_hi = 0.0
 
     def set_input_v(self, t_ns: int, mean_v: float, pwm_hz: float | None = None) -> None:
         """The pin's mean voltage changed at `t_ns` (an `analogWrite`); `pwm_hz`: its PWM
@@ -102,6 +105,9 @@ class SmaDriver:
         self._t0 = t_ns
         self._target_v = mean_v
         self._ripple, self._weights = self._ripple_of(mean_v, pwm_hz)
+        self._ripple_ms = sum(w * r * r for r, w in zip(self._ripple, self._weights))
+        self._ripple_lo = min(self._ripple, default=0.0)
+        self._ripple_hi = max(self._ripple, default=0.0)
 
     def _ripple_of(self, mean_v: float, pwm_hz: float | None) -> tuple[list[float], list[float]]:
         """The filter's periodic steady state for a 0 / VCC square wave of mean `mean_v`: rising
@@ -147,6 +153,9 @@ class SmaDriver:
                 return 0.0
             want = v / shunt
             return want if want < limit else limit
+        if v + self._ripple_lo >= 0.0 and v + self._ripple_hi <= limit * shunt:
+            # nothing clipped: the ripple's mean is zero, so its mean square adds to the mean's
+            return math.sqrt(v * v + self._ripple_ms) / shunt
         heat = 0.0
         for r, w in zip(self._ripple, self._weights):
             i = (v + r) / shunt

@@ -173,13 +173,19 @@ class Calibration:
             if not isinstance(d, dict) or key not in d:
                 raise bad(f"no {where}{key!r}")
             v = d[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise bad(f"{where}{key!r} is {v!r}, not a number")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise bad(f"{where}{key!r} is {v!r}, not a finite number")
             return float(v)
+
+        def whole(d: Any, key: str, where: str = "") -> int:
+            v = number(d, key, where)
+            if not v.is_integer():
+                raise bad(f"{where}{key!r} is {v!r}, not a whole number")
+            return int(v)
 
         a = [number(doc.get("coefficients"), k, "coefficient ") for k in ("a0", "a1", "a2")]
         s, i95 = number(doc, "residual_sd_deg"), number(doc, "interval95_deg")
-        n = number(doc, "n")
+        n = whole(doc, "n")
         rmse = number(doc, "rmse_deg") if "rmse_deg" in doc else math.nan
         xtx_doc = doc.get("xtx_inv")
         if not (isinstance(xtx_doc, list) and len(xtx_doc) == 3
@@ -189,13 +195,12 @@ class Calibration:
         pts = doc.get("points", [])
         if not isinstance(pts, list):
             raise bad("\"points\" is not a list")
-        points = tuple(CalibrationPoint(int(number(p, "order", "point ")), number(p, "angle_deg", "point "),
+        points = tuple(CalibrationPoint(whole(p, "order", "point "), number(p, "angle_deg", "point "),
                                         number(p, "v1", "point "), number(p, "v2", "point "),
                                         None if p.get("scale_deg") is None else number(p, "scale_deg", "point "))
                        for p in pts)
-        if not all(math.isfinite(v) for v in (*a, s, i95)) or n != int(n) or n < 4:
-            raise bad("coefficients, residual or point count out of range")
-        n = int(n)
+        if n < 4:
+            raise bad(f"{n} points: eq. 4.1's three coefficients need at least 4")
         meta = {k: doc[k] for k in ("beam", "inputs", "channels", "address", "pga_v", "seed", "repetitions",
                                     "port", "settle_s", "average_s") if k in doc}
         inputs = meta.get("inputs", "single")

@@ -328,7 +328,7 @@ class Calibration:
             raise ValueError(f"{source}: version {doc.get('version')!r}, this softloop reads version {FILE_VERSION}")
         try:
             skins = tuple(SkinCalibration.from_dict(s) for s in doc["skins"])
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:   # (int() of an inf: Overflow)
             raise ValueError(f"{source}: not a usable skin calibration (missing or bad field: {exc})") from None
         if not skins:
             raise ValueError(f"{source}: no skins")

@@ -100,6 +100,11 @@ def test_a_bare_field_names_the_one_table_or_kind_that_has_it(tmp_path):
     (GOOD.replace('address = 40', 'address = "forty"'), 12, "address must be int"),
     (GOOD + 'load_n = nan\n', 23, "load_n must be a finite number, got nan"),
     (GOOD + 'rest_length_m = inf\n', 23, "rest_length_m must be a finite number, got inf"),
+    (GOOD + 'load_n = 100000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000'
+     '000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000'
+     '000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000'
+     '0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000\n', 23,
+     "load_n must be a finite number"),
     (GOOD.replace('actuator = "m"\n\n[[regulator]]', 'actuator = "m"\nsupply_kpa = inf\n\n[[regulator]]'), 15,
      "supply_kpa must be a finite number"),
     (GOOD + '\n[[stepper]]\nname = "s"\n', 24, "unknown table [stepper]"),

@@ -311,11 +311,15 @@ def good_doc(**changes):
 
 
 @pytest.mark.parametrize("changes, message", [
-    ({"n": 2}, "point count out of range"),
-    ({"n": 27.5}, "point count out of range"),
-    ({"coefficients": {"a0": 0, "a1": "1", "a2": 2}}, "coefficient 'a1' is '1', not a number"),
-    ({"coefficients": {"a0": 0, "a1": True, "a2": 2}}, "coefficient 'a1' is True, not a number"),
-    ({"interval95_deg": None}, "'interval95_deg' is None, not a number"),
+    ({"n": 2}, "2 points: eq. 4.1's three coefficients need at least 4"),
+    ({"n": 27.5}, "'n' is 27.5, not a whole number"),
+    ({"n": float("inf")}, "'n' is inf, not a finite number"),
+    ({"n": float("nan")}, "'n' is nan, not a finite number"),
+    ({"coefficients": {"a0": 0, "a1": "1", "a2": 2}}, "coefficient 'a1' is '1', not a finite number"),
+    ({"coefficients": {"a0": 0, "a1": True, "a2": 2}}, "coefficient 'a1' is True, not a finite number"),
+    ({"interval95_deg": None}, "'interval95_deg' is None, not a finite number"),
+    ({"points": [{"order": 1e400, "angle_deg": 15, "v1": 3.4, "v2": 3.5}]}, "point 'order' is inf"),
+    ({"points": [{"order": 1.5, "angle_deg": 15, "v1": 3.4, "v2": 3.5}]}, "point 'order' is 1.5, not a whole"),
     ({"xtx_inv": [[1, 0], [0, 1]]}, "not a 3 x 3 list"),
     ({"xtx_inv": [[1, 0, 0], [0, 1, 0], [0, 0, "x"]]}, "xtx_inv entry 2 is 'x'"),
     ({"points": {"a": 1}}, "\"points\" is not a list"),

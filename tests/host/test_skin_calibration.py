@@ -112,6 +112,7 @@ def test_bad_files(tmp_path):
     (lambda d: d["skins"][0].update(rest_lengths_m=[0.1, 0.1, 0.1]), "four positive initial lengths"),
     (lambda d: d["skins"][0].update(radius_m=0.0), "segment radius must be positive"),
     (lambda d: d["skins"][0].update(kb_n_m2=-0.065), "learned Kb must be positive"),
+    (lambda d: d["skins"][0]["sensors"][0].update(n=float("inf")), "cannot convert float infinity to integer"),
 ])
 def test_a_hand_edited_calibration_that_cannot_be_used_is_refused_on_loading(tmp_path, spoil, msg):
     path = tmp_path / "skin.json"
