@@ -48,7 +48,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from bus.clock import Simulator
+from bus.clock import S, Simulator
 from bus.i2c import DuplicateAddress, I2CBus
 from firmware_sim.ads1115 import ADS1115
 from firmware_sim.asdx import PARTS as ASDX_PARTS
@@ -93,11 +93,11 @@ DEVICES = {
     "regulator": {"name": (str, None), "address": (int, None), "profile": (str, "asm-2018"),
                   "actuator": (str, None), "supply_kpa": (float, 190.0),
                   "tube_length_m": (float, 0.30), "tube_bore_m": (float, 0.0032),
-                  "sensor": (str, "030PD")},
+                  "sensor": (str, "030PD"), "disconnect_s": (float, -1.0)},
     "actuator": {"name": (str, None), "rest_length_m": (float, 0.09), "diameter_m": (float, 0.01),
                  "load_n": (float, 0.0), "robot": (str, ""), "robot_actuator": (int, -1)},
     # seed ch. 4: ADDR to GND (0x48); drivers on the Timer0 pins 5 and 6 (the "1kHz signal" of 4.5.2)
-    "ads1115": {"name": (str, None), "address": (int, 0x48), "vdd_v": (float, 5.0)},
+    "ads1115": {"name": (str, None), "address": (int, 0x48), "vdd_v": (float, 5.0), "disconnect_s": (float, -1.0)},
     "beam": {"name": (str, None), "type": (str, "prismatic"), "ads1115": (str, None),
              "left_pin": (int, 5), "right_pin": (int, 6), "left_ain": (int, 0), "right_ain": (int, 1),
              "reference_ain": (int, -1), "overheat_c": (float, 150.0)},
@@ -105,8 +105,12 @@ DEVICES = {
     # `material`: the segment of skin-1seg (default dragonskin10); the other presets fix theirs
     "skin_robot": {"name": (str, None), "preset": (str, None), "material": (str, ""), "radius_mm": (float, 0.0),
                    "actuator_model": (str, "polynomial"), "sensors": (str, "")},
-    "capsensor": {"name": (str, None), "address": (int, None), "robot": (str, None), "sensor": (int, None)},
+    "capsensor": {"name": (str, None), "address": (int, None), "robot": (str, None), "sensor": (int, None),
+                  "disconnect_s": (float, -1.0)},
 }
+# `disconnect_s` (regulator, ads1115, capsensor): the virtual instant (s from the rig's start) at
+# which the device's wires come off the bus, so that it NACKs from then on; negative, never. A fault
+# for testing a host's handling of it (the tests' own, and a lab's before it trusts its code).
 
 
 def builtin_rigs() -> list[str]:
@@ -273,6 +277,7 @@ def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | 
             dev["_line"] = loc.line(kind_name, i, "address") or loc.line(kind_name, i)
             out.append(dev)
         cfg[kind_name] = out
+    cfg["uno"]["_sketch_line"] = loc.line("uno", None, "sketch") or loc.line("uno")  # for build_rig's errors
     _apply_overrides(cfg, overrides or {})
     if seed is not None:
         cfg["seed"] = int(seed)
@@ -321,6 +326,8 @@ def _apply_overrides(cfg: dict, overrides: dict[str, str]) -> None:
                 raise RigError(f"override {key}: [{head}] has no field {fname!r}")
             cfg[head][fname] = _parse_override(text, TABLES[head][fname][0], key)
             continue
+        if head not in DEVICES and not any(d["name"] == head for k in DEVICES for d in cfg[k]):
+            head, _, fname = key.rpartition(".")   # a device whose name has dots: `skin1.v2.disconnect_s`
         targets = cfg[head] if head in DEVICES else [d for k in DEVICES for d in cfg[k] if d["name"] == head]
         if not targets:
             raise RigError(f"override {key}: no table, device kind or device named {head!r} in this rig")
@@ -546,6 +553,12 @@ class Rig:
         }
 
 
+def _disconnect_later(sim: Simulator, bus: I2CBus, device: dict, target: Any) -> None:
+    """The device's `disconnect_s`, if it has one: its wires come off the bus then."""
+    if device["disconnect_s"] >= 0:
+        sim.call_at(round(device["disconnect_s"] * S), bus.detach, target)
+
+
 def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | None = None,
               sim: Simulator | None = None, trace: Callable[[dict], None] | None = None) -> Rig:
     """Build a rig on `sim` (a new fast-mode Simulator if none). The rig is not started."""
@@ -555,8 +568,8 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
     try:
         sketch = load_sketch(cfg["uno"]["sketch"])
     except RigError as e:
-        raise _Locator(path, path.read_text(errors="replace")).error(f"uno.sketch: {e}", "uno", None, "sketch") \
-            from None
+        line = cfg["uno"]["_sketch_line"]
+        raise RigError(f"{path}:{line}: uno.sketch: {e}" if line else f"{path}: uno.sketch: {e}") from None
     uno = Uno(sim, bus, sketch)
     regulators: dict[str, PicRegulator] = {}
     for r in cfg["regulator"]:
@@ -566,6 +579,7 @@ def build_rig(spec: str, overrides: dict[str, str] | None = None, seed: int | No
             bus.attach(board)
         except DuplicateAddress as e:
             raise RigError(f"{path}:{r['_line']}: {e}") from None
+        _disconnect_later(sim, bus, r, board)
         regulators[r["name"]] = board
     actuators = {a["name"]: McKibben(_actuator_params(a), load_n=a["load_n"]) for a in cfg["actuator"]}
     # one pneumatic network per actuator and the regulators that feed it: networks share no air, so
@@ -648,6 +662,7 @@ def _build_skins(rig: Rig, cfg: dict, path: Path, trace: Callable[[dict], None] 
                 rig.bus.attach(board)
             except DuplicateAddress as e:
                 raise RigError(f"{loc('capsensor', i)}: {e}") from None
+            _disconnect_later(rig.sim, rig.bus, c, board)
             rig.capsensors[c["name"]] = board
             sensor_of_address[c["address"]] = c["sensor"]
         actuator_of_address = {reg["address"]: k for reg in cfg["regulator"] for k in range(robot.n_actuators)
@@ -697,4 +712,5 @@ def _build_beams(rig: Rig, cfg: dict, path: Path, trace: Callable[[dict], None] 
             rig.bus.attach(adc)
         except DuplicateAddress as e:
             raise RigError(f"{path}:{a['_line']}: {e}") from None
+        _disconnect_later(sim, rig.bus, a, adc)
         rig.adcs[a["name"]] = adc

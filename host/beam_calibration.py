@@ -131,12 +131,20 @@ class Calibration:
     def fitted(self) -> np.ndarray:
         return np.array([self.angle_deg(p.v1, p.v2) for p in self.points])
 
+    CSV_HEADER = ("order", "angle_deg", "v1", "v2", "scale_deg", "fit_deg", "residual_deg")
+
+    @staticmethod
+    def csv_row(p: CalibrationPoint, fit: float | None = None) -> tuple:
+        """A point's row (`order` counts from 0, as in the JSON); `fit`: eq. 4.1's estimate once fitted."""
+        return (p.order, f"{p.angle_deg:g}", f"{p.v1:.6f}", f"{p.v2:.6f}",
+                "" if p.scale_deg is None else f"{p.scale_deg:.2f}",
+                "" if fit is None else f"{fit:.3f}", "" if fit is None else f"{fit - p.angle_deg:.3f}")
+
     def csv_rows(self) -> Iterable[tuple]:
         """The points in the order they were taken, with eq. 4.1's estimate and its residual."""
-        yield ("order", "angle_deg", "v1", "v2", "scale_deg", "fit_deg", "residual_deg")
+        yield self.CSV_HEADER
         for p, fit in zip(self.points, self.fitted()):
-            yield (p.order + 1, f"{p.angle_deg:g}", f"{p.v1:.6f}", f"{p.v2:.6f}",
-                   "" if p.scale_deg is None else f"{p.scale_deg:.2f}", f"{fit:.3f}", f"{fit - p.angle_deg:.3f}")
+            yield self.csv_row(p, float(fit))
 
     # ----- files
 
@@ -345,9 +353,11 @@ def calibrate(firmata: Firmata, positioner: Positioner | None = None, *,
               average_s: float = 1.0, address: int = ADS1115_ADDRESS, inputs: str = "single",
               beam: str | None = None,
               answers: TextIO | None = None, prompt_to: TextIO | None = None,
-              progress: Callable[[str], None] = lambda s: None) -> Calibration:
+              progress: Callable[[str], None] = lambda s: None,
+              on_point: Callable[[CalibrationPoint], None] | None = None) -> Calibration:
     """Sect. 4.6 on the bench behind `firmata`; both SMA coils are kept off throughout. `beam`
-    (prismatic, nonprismatic, nonhomogeneous) is recorded for the PID's default gains."""
+    (prismatic, nonprismatic, nonhomogeneous) is recorded for the PID's default gains. `on_point`
+    gets each point as it is read (a calibration that fails keeps them)."""
     order = calibration_sequence(repetitions, seed, angles)
     if not (settle_s >= 0 and average_s > 0 and math.isfinite(settle_s + average_s)):
         raise ValueError("settle time must be ≥ 0 and averaging time > 0 seconds")
@@ -364,6 +374,8 @@ def calibrate(firmata: Firmata, positioner: Positioner | None = None, *,
             scale = positioner.move_to(angle)
             v1, v2 = read_gauges(sensor, settle_s, average_s)
             points.append(CalibrationPoint(i, angle, v1, v2, scale))
+            if on_point is not None:
+                on_point(points[-1])
     finally:
         try:
             positioner.release()

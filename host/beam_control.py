@@ -31,7 +31,7 @@ import bisect
 import itertools
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -186,10 +186,6 @@ class Trace:
         return (f"{self.t_s[i]:.3f}", self.phase[i], f(self.reference_deg[i], 3), f(self.angle_deg[i], 3),
                 f"{self.v1[i]:.6f}", f"{self.v2[i]:.6f}", f(self.u[i], 3), self.pwm_a[i], self.pwm_b[i])
 
-    def csv_rows(self) -> Iterable[tuple]:
-        yield self.CSV_HEADER
-        for i in range(len(self)):
-            yield self.csv_row(i)
 
     def power_summary(self) -> dict[str, float]:
         """Mean PWM per coil (the host cannot tell the current: that depends on the driver's

@@ -329,9 +329,14 @@ class _ResultFile:
         self._fh: TextIO | None = None
 
     def write(self, text: str) -> int:
+        if self._fh is None:
+            try:
+                # line-buffered: each row reaches the file as it is written (a host that dies or loses
+                # power keeps what it logged; `tail -f` follows the run)
+                self._fh = open(self.path, "w", newline="", encoding="utf-8", buffering=1)
+            except OSError as exc:
+                raise OutputError(f"cannot write {self.path}: {exc.strerror or exc}") from None
         try:
-            if self._fh is None:
-                self._fh = open(self.path, "w", newline="", encoding="utf-8")
             return self._fh.write(text)
         except OSError as exc:
             raise self._failed(exc) from None
@@ -740,18 +745,18 @@ def nonnegative_float(text: str) -> float:
 MAX_SECONDS = 7 * 24 * 3600.0
 
 
-def seconds(text: str) -> float:
-    value = positive_float(text)
+def _at_most_a_week(value: float, text: str) -> float:
     if value > MAX_SECONDS:
         raise argparse.ArgumentTypeError(f"at most {MAX_SECONDS:g} s (a week), got {text}")
     return value
+
+
+def seconds(text: str) -> float:
+    return _at_most_a_week(positive_float(text), text)
 
 
 def nonnegative_seconds(text: str) -> float:
-    value = nonnegative_float(text)
-    if value > MAX_SECONDS:
-        raise argparse.ArgumentTypeError(f"at most {MAX_SECONDS:g} s (a week), got {text}")
-    return value
+    return _at_most_a_week(nonnegative_float(text), text)
 
 
 def _check_writable(path: str | None) -> None:
@@ -898,13 +903,17 @@ def _check_beam_outputs(args) -> None:
 
 
 def cmd_beam_calibrate(args, out: TextIO) -> int:
-    from host.beam_calibration import calibrate
+    from host.beam_calibration import Calibration, calibrate
     from host.beam_plot import plot_calibration
     _check_writable(args.out)
     _check_beam_outputs(args)
-    with _open_board(args) as board:
+    # a file gets each point as it is read (a calibration that fails keeps them), then the whole
+    # table with eq. 4.1's fit once it is made
+    with _csv_rows(args.csv if args.csv != "-" else None, out, Calibration.CSV_HEADER) as on_row, \
+            _open_board(args) as board:
         cal = calibrate(board, repetitions=args.repetitions, seed=args.seed, settle_s=args.settle,
-                        average_s=args.average, inputs=args.inputs, beam=args.beam, progress=_progress())
+                        average_s=args.average, inputs=args.inputs, beam=args.beam, progress=_progress(),
+                        on_point=None if on_row is None else (lambda p: on_row(Calibration.csv_row(p))))
         port = board.name
     if args.out:
         cal.save(args.out)
@@ -1034,7 +1043,8 @@ def cmd_beam_pid(args, out: TextIO) -> int:
     track = tracking_report(trace)
     doc = {"port": port, "kind": kind, "target_deg": target, "duration_s": args.duration, "ramp_s": ramp_s,
            "beam": beam, "gains": gains.as_dict(), "max_pwm": args.max_pwm, "control_hz": CONTROL_HZ,
-           "settling_band_deg": args.band if args.band is not None else settling_band(target),
+           "settling_band_deg": (None if rep is None                # a ramp cut short: nothing settled
+                                 else args.band if args.band is not None else settling_band(target)),
            "anti_windup": "conditional integration",
            "step": rep.as_dict() if rep is not None else None, "tracking_error_deg": track,
            **trace.power_summary()}
@@ -1388,11 +1398,14 @@ def cmd_skin_track(args, out: TextIO) -> int:
         out.write(f", {kind} Kb " + ", ".join(f"skin {k}: {v * 1e3:.1f}" for k, v in res.kb_n_m2.items())
                   + " kN mm^2")
     out.write("\n\n")
+    step_run = ref.step_s is not None              # only a step settles
     rows = []
     for r in reports:
-        rows.append([str(r["skin"]), _fmt(r["mean_error_per_m"], 3), _fmt(r["settling_time_s"], 2),
-                     _fmt(r.get("mean_true_error_per_m"), 3)])
-    _table(["skin", "mean error (1/m)", "settling (s)", "camera error (1/m)"], rows, out, align="rrrr")
+        rows.append([str(r["skin"]), _fmt(r["mean_error_per_m"], 3)]
+                    + ([_fmt(r["settling_time_s"], 2)] if step_run else [])
+                    + [_fmt(r.get("mean_true_error_per_m"), 3)])
+    _table(["skin", "mean error (1/m)"] + (["settling (s)"] if step_run else []) + ["camera error (1/m)"], rows,
+           out, align="rrrr" if step_run else "rrr")
     for r in reports:
         # every second of the run, ten to a line (a spiral's saturating end is where it matters)
         per_s = r["error_per_second_per_m"]
@@ -1401,7 +1414,7 @@ def cmd_skin_track(args, out: TextIO) -> int:
             out.write(f"  {k:3d} s: " + " ".join(f"{v:5.2f}" for v in per_s[k:k + 10]) + "\n")
     for note in notes:
         out.write(f"note: {note}\n")
-    if ref.step_s is not None:
+    if step_run:
         out.write(f"settling: error within {_pm(out)}{reports[0]['settling_band_per_m']:.2f} 1/m of the reference and "
                   "staying there (thesis Table 7.2: feedforward 0.4, feedback 1.9-2.1, combined 1.0 s)\n")
     return 0

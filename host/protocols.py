@@ -264,10 +264,6 @@ class ProfileResult:
     def csv_row(t_s: float, phase: str, setpoint_kpa: float, counts10: int, kpa: float) -> tuple:
         return (f"{t_s:.4f}", phase, f"{setpoint_kpa:.3f}", str(int(counts10)), f"{kpa:.3f}")
 
-    def csv_rows(self):
-        yield self.CSV_HEADER
-        for i in range(len(self.t_s)):
-            yield self.csv_row(self.t_s[i], self.phase[i], self.reference_kpa[i], self.counts10[i], self.kpa[i])
 
 
 def hold_band_kpa(setpoint_kpa: float, half_band: int, kpa_per_count: float) -> float:
@@ -417,10 +413,6 @@ class DisturbanceResult:
     def csv_row(t_s: float, phase: str, kpa: float, manual_kpa: float) -> tuple:
         return (f"{t_s:.4f}", phase, f"{kpa:.3f}", f"{manual_kpa:.3f}")
 
-    def csv_rows(self):
-        yield self.CSV_HEADER
-        for i in range(len(self.t_s)):
-            yield self.csv_row(self.t_s[i], self.phase[i], self.kpa[i], self.manual_kpa[i])
 
 
 def disturbance_test(firmata: Firmata, servo: int, manual: int, *, setpoint_kpa: float = 103.0,

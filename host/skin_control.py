@@ -51,7 +51,7 @@ from __future__ import annotations
 import contextlib
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -300,10 +300,6 @@ class TrackResult:
                     f(s.kx_true[k]), f(s.ky_true[k])]
         return tuple(row)
 
-    def csv_rows(self) -> Iterable[tuple]:
-        yield self.csv_header([s.skin for s in self.segments])
-        for k in range(min(len(s) for s in self.segments)):
-            yield self.csv_row(k)
 
     def report(self, band: float | None = None) -> list[dict[str, Any]]:
         return [segment_report(s, self.reference, band, self.max_psi) for s in self.segments]
@@ -339,7 +335,8 @@ def segment_report(s: SegmentTrace, reference: Reference, band: float | None = N
     sat = np.asarray(s.saturated, dtype=bool).reshape(-1, 4) if len(s) else np.zeros((0, 4), bool)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     doc = {"skin": s.skin, "frames": len(s), "mean_error_per_m": float(e.mean()) if e.size else math.nan,
-           "error_per_second_per_m": error_per_second(t, e), "settling_time_s": ts, "settling_band_per_m": band,
+           "error_per_second_per_m": error_per_second(t, e), "settling_time_s": ts,
+           "settling_band_per_m": band if reference.step_s is not None else None,
            "clamped_s": {str(i + 1): float(sat[:, i].sum() * dt) for i in range(4) if sat[:, i].any()},
            "max_psi": max_psi, "degraded_frames": int(np.sum(s.degraded))}
     if s.kx_true and np.isfinite(s.array("kx_true")).any():

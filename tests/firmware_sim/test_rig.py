@@ -78,6 +78,26 @@ def test_overrides_by_table_kind_and_device(tmp_path):
             build_rig(path, bad)
 
 
+def test_a_device_can_be_disconnected_at_an_instant(tmp_path):
+    """`disconnect_s`: the device's wires come off the bus then; it ACKs before and NACKs after."""
+    def acks(bus, addr):
+        bus.start()
+        ok = bus.address(addr, read=False)[0]
+        bus.stop()
+        return ok
+    rig = build_rig(write(tmp_path, GOOD), {"a.disconnect_s": "0.5"})
+    rig.start()
+    rig.sim.run(until=400 * MS)
+    assert acks(rig.bus, 40) and acks(rig.bus, 41)
+    rig.sim.run(until=600 * MS)
+    assert not acks(rig.bus, 40) and acks(rig.bus, 41)
+    # a device whose name has dots is named up to its last dot
+    skin = build_rig("skin-1seg", {"skin1.v2.disconnect_s": "0"})
+    skin.start()
+    skin.sim.run(until=1 * MS)
+    assert not acks(skin.bus, 21) and acks(skin.bus, 20)
+
+
 def test_a_bare_field_names_the_one_table_or_kind_that_has_it(tmp_path):
     path = write(tmp_path, GOOD)
     rig = build_rig(path, {"supply_kpa": "150", "clock_hz": "400000"})

@@ -262,8 +262,10 @@ def test_an_operator_who_never_moves_the_beam_gets_no_calibration(bench):
     would fit to a 'calibration' wider than the scale; it is refused instead."""
     prompts = io.StringIO()
     answers = io.StringIO("\n" * 27)
+    read = []
     with pytest.raises(ExperimentError) as e:
-        calibrate(bench.board, OperatorPositioner(answers, prompts), repetitions=3, seed=0)
+        calibrate(bench.board, OperatorPositioner(answers, prompts), repetitions=3, seed=0, on_point=read.append)
+    assert [p.order for p in read] == list(range(27))     # each point reached the caller as it was read
     text = str(e.value)
     assert "\n" not in text and text.startswith("the gauges do not follow the angle (eq. 4.1 explains ")
     assert text.endswith("of its variance): was the beam at each angle when it was read?")

@@ -135,7 +135,7 @@ def test_calibrate_writes_its_points_as_csv_and_fig_4_7_as_png(capsys, tmp_path)
     assert rows[0] == ["order", "angle_deg", "v1", "v2", "scale_deg", "fit_deg", "residual_deg"]
     assert len(rows) == 1 + 9
     for r, p in zip(rows[1:], cal.points):
-        assert int(r[0]) == p.order + 1 and float(r[1]) == p.angle_deg
+        assert int(r[0]) == p.order and float(r[1]) == p.angle_deg
         assert float(r[2]) == pytest.approx(p.v1, abs=1e-6) and float(r[3]) == pytest.approx(p.v2, abs=1e-6)
         assert float(r[6]) == pytest.approx(cal.angle_deg(p.v1, p.v2) - p.angle_deg, abs=1e-3)
     px = png_pixels(png)
@@ -239,6 +239,20 @@ def test_pid_when_the_ads1115_is_elsewhere(capsys, calibration_file):
     assert code == 1 and err.count("\n") == 1 and "both SMA drivers set to 0" in err
 
 
+@emulated_only
+def test_a_run_that_loses_its_converter_keeps_its_csv_rows(capsys, calibration_file, tmp_path):
+    """The rig's `adc.disconnect_s`: the ADS1115's wires come off 12 s into the rig's life. The PID
+    stops both coils, says so in one line with exit 1, and the CSV holds every frame until then."""
+    trace = tmp_path / "trace.csv"
+    code, out, err = run(capsys, "--port", f"{PORT}?adc.disconnect_s=12", "beam", "pid", "--calibration",
+                         calibration_file, "--step", "30", "--duration", "30", "--csv", str(trace))
+    assert code == 1 and err.count("\n") == 1 and "both SMA drivers set to 0, control stopped" in err, err
+    rows = list(csv.reader(trace.open()))
+    assert rows[0][0] == "time_s" and len(rows) > 50
+    t = [float(r[0]) for r in rows[1:]]
+    assert t == sorted(t) and t[-1] < 12.0 and all(r[8] in ("0", "") or r[7] == "0" for r in rows[1:])
+
+
 def test_out_of_range_angle_is_refused(capsys, calibration_file):
     code, out, err = run(capsys, "--port", PORT, "beam", "pid", "--calibration", calibration_file, "--step", "65")
     assert code == 2 and out == "" and err.count("\n") == 1 and "outside the beam's range of ±60°" in err
@@ -259,13 +273,18 @@ def test_open_loop_step_each_coil(capsys, calibration_file):
 def test_open_loop_ramp_reports_where_the_beam_began_to_move(capsys, calibration_file):
     """4.9: the ramps track worse than the steps because of the coil's activation threshold; the
     ramp's report says when, and at which PWM, the beam began to move (the report of a step, a
-    final angle and a settling time, means nothing for a ramp)."""
-    doc = run_json(capsys, "--port", PORT, "beam", "open-loop", "--coil", "a", "--pwm", "30", "--ramp",
-                   "--duration", "60", "--calibration", calibration_file)
-    assert doc["kind"] == "ramp" and "settling_time_s" not in doc
-    assert 5.0 < doc["onset_s"] < 55.0 and 3 <= doc["onset_pwm"] < 30
-    assert doc["onset_pwm"] == pytest.approx(30 * doc["onset_s"] / 60, abs=1)
-    assert doc["end_angle_deg"] > 5.0 and doc["peak_angle_deg"] >= doc["end_angle_deg"] - 0.5
+    final angle and a settling time, means nothing for a ramp). The threshold is the coil's: two
+    ramps of different lengths start moving the beam at the same PWM, about 25 (0.5 A; plants/beam.py:
+    a 90 s ramp to 0.605 A shows nothing until 0.51 A)."""
+    onset = {}
+    for seconds in (60, 120):
+        doc = run_json(capsys, "--port", PORT, "beam", "open-loop", "--coil", "a", "--pwm", "30", "--ramp",
+                       "--duration", str(seconds), "--calibration", calibration_file)
+        assert doc["kind"] == "ramp" and "settling_time_s" not in doc
+        assert doc["end_angle_deg"] > 5.0 and doc["peak_angle_deg"] >= doc["end_angle_deg"] - 0.5
+        assert 0.6 * seconds < doc["onset_s"] < seconds                # nothing moves for most of the ramp
+        onset[seconds] = doc["onset_pwm"]
+    assert all(22 <= v <= 28 for v in onset.values()) and abs(onset[60] - onset[120]) <= 2, onset
     code, out, err = run(capsys, "--port", PORT, "beam", "open-loop", "--coil", "a", "--pwm", "30", "--ramp",
                          "--duration", "60", "--calibration", calibration_file)
     assert code == 0 and "began to move at (s)" in out and "settling" not in out

@@ -88,3 +88,19 @@ def test_real_ports_run_one_job():
         tune("/dev/ttyACM0", cal, jobs=2)
     with pytest.raises(ValueError, match="jobs must be"):
         tune("softloop://sma-prismatic", cal, jobs=0)
+
+
+def test_each_gain_set_reaches_the_caller_as_it_is_measured():
+    """`on_result` gets every gain set's result when it is measured, before the search ends (the CLI
+    writes it to --csv at once: a search stopped halfway keeps its rows)."""
+    from host.beam_calibration import calibrate
+    from host.beam_references import signals_by_name
+    from host.firmata import Firmata
+    with Firmata.open("softloop://sma-prismatic") as board:
+        cal = calibrate(board, repetitions=1)
+    got, said = [], []
+    res = tune("softloop://sma-prismatic", cal, grid=[Gains(15, 0.4, 0.1), Gains(20, 0.4, 0.1)],
+               signals=signals_by_name("a"), off_s=2.0, on_result=got.append,
+               progress=lambda text: said.append((text, len(got))))
+    assert [r.index for r in got] == [0, 1] and [r.total for r in got] == [r.total for r in res.results]
+    assert [n for _, n in said] == [0, 1]          # each was told before its result was passed on

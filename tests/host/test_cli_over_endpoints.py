@@ -66,28 +66,23 @@ def test_a_terminal_program_sees_the_firmata_banner(emulator):
 
 
 def test_a_port_that_vanishes_mid_log_keeps_the_rows_logged(tmp_path):
-    """The emulator is killed while `softloop log` streams to a CSV: one line, exit 1, and every row
-    logged until then is in the file (rows are written as they come, not at the end)."""
-    import time
-    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim.emu_cli", "regulator-bench", "--pty"], cwd=ROOT,
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """The emulator serving the pty stops for good 30 virtual seconds in (its `--duration`) while
+    `softloop log` streams to a CSV: one line, exit 1, and every row logged until then is in the file
+    (rows are written as they come, not at the end)."""
+    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim.emu_cli", "regulator-bench", "--pty", "--speed", "10",
+                            "--duration", "30"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv_path = tmp_path / "log.csv"
     try:
         pty = emu.stdout.readline().strip()
         assert pty.startswith("/dev/pts/"), pty
-        log = subprocess.Popen([sys.executable, "-m", "host.cli", "--port", pty, "log", "38", "--duration", "600",
-                                "--csv", str(csv_path)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and (not csv_path.exists() or csv_path.stat().st_size < 2000):
-            time.sleep(0.2)
+        log = subprocess.run([sys.executable, "-m", "host.cli", "--port", pty, "--timeout", "20", "log", "38",
+                              "--duration", "600", "--csv", str(csv_path)], cwd=ROOT, capture_output=True,
+                             text=True, timeout=120)
     finally:
-        emu.kill()
-        emu.communicate()
-    out, err = log.communicate(timeout=30)
-    assert log.returncode == 1 and err.count("\n") == 1 and "vanished" in err, err
+        emu.communicate(timeout=60)
+    assert log.returncode == 1 and log.stderr.count("\n") == 1 and "vanished" in log.stderr, log.stderr
     rows = csv_path.read_text().splitlines()
-    assert rows[0] == "time_s,address,counts10,kPa" and len(rows) > 20
-    for r in rows[1:-1]:                 # (the last may be cut where the kill came)
+    assert rows[0] == "time_s,address,counts10,kPa" and len(rows) > 1000     # ~25 s at 10 ms
+    for r in rows[1:]:
         t, a, c, k = r.split(",")
-        assert a == "38" and 0 <= int(c) < 1024
+        assert a == "38" and 0 <= int(c) < 1024 and float(t) < 30.0

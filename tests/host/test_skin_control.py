@@ -162,6 +162,8 @@ def test_metrics_by_hand():
     rep = segment_report(tr, ref)
     # band max(0.1 · 2, 0.3) = 0.3: error 2 − 4 (t − 1) ≤ 0.3 from t = 1.425, first frame at 1.5 s
     assert rep["settling_band_per_m"] == 0.3
+    from host.skin_references import spiral
+    assert segment_report(tr, spiral(3.0))["settling_band_per_m"] is None      # a spiral does not settle
     assert rep["settling_time_s"] == pytest.approx(0.5)
     assert rep["clamped_s"] == {"4": pytest.approx(0.5)}
     e = tr.error()

@@ -382,6 +382,16 @@ def test_cli_calibrate_learn_track(tmp_path, capsys):
     assert out.startswith("time_s,kxd_1") and "note" not in out
     assert err.startswith("softloop: note: skin 1: desired states beyond reach: pressures clamped at 25 psi on "
                           "actuator 4 for "), err
+    # both sensors of the x axis lose their wires 14 s into the rig's life (its `disconnect_s`): control
+    # stops and vents with one line, exit 1, and the CSV keeps every frame until then
+    gone = f"{url}&skin1.v2.disconnect_s=14&skin1.v4.disconnect_s=14"
+    trace = tmp_path / "stopped.csv"
+    assert main(["--port", gone, "skin", "track", "--calibration", str(cal), "--trajectory", "step",
+                 "--controller", "feedback", "--duration", "30", "--csv", str(trace)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not answering" in err and "actuators vented, control stopped" in err, err
+    rows = trace.read_text().splitlines()
+    assert rows[0].startswith("time_s,kxd_1") and len(rows) > 20
     # on another bench the run goes ahead, with one line that says so
     assert main(["--port", "softloop://skin-2seg", "--json", "skin", "estimate", "--calibration", str(cal),
                  "--pressures=0,0,0,0", "--settle", "0.5", "--average", "0.5"]) == 0
