@@ -805,7 +805,7 @@ def _add_beam_commands(sub, leaf) -> None:
                         "board's 2.5 V reference is wired (±2.048 V range). The calibration records it; "
                         "open-loop, pid and tune read the gauges the same way")
     outputs(q, "the points (order, angle_deg, v1, v2, scale_deg, fit_deg, residual_deg)",
-            "a PNG plot of estimated against actual angle with the 95 % interval (Fig. 4.7)")
+            "a PNG plot of estimated against actual angle with the 95 %% interval (Fig. 4.7)")
     q.set_defaults(func=cmd_beam_calibrate)
 
     q = leaf(bsub, "open-loop", "4.9 open-loop test: a PWM step (or ramp) on one coil, logging the angle")

@@ -97,6 +97,26 @@ def test_help_exits_zero(capsys):
     assert "--setpoints" in out and "--interval-ms" in out
 
 
+def test_every_commands_help_prints(capsys):
+    """Each command's --help renders (argparse formats its help strings with %: a stray one breaks it)."""
+    import argparse
+    from host.cli import build_parser
+
+    def commands(parser, path):
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs:
+            yield path
+        for a in subs:
+            for name, sub in a.choices.items():
+                yield from commands(sub, path + [name])
+    paths = list(commands(build_parser(), []))
+    assert ["beam", "calibrate"] in paths and ["skin", "track"] in paths and len(paths) >= 20
+    for path in paths:
+        assert main(path + ["--help"]) == 0, path
+        out, err = capsys.readouterr()
+        assert out.startswith("usage: softloop") and err == "", path
+
+
 def test_port_from_environment(capsys, monkeypatch):
     monkeypatch.setenv("SOFTLOOP_PORT", NO_PORT)
     code, _, err = run(capsys, "info")
