@@ -226,7 +226,8 @@ def load_config(spec: str, overrides: dict[str, str] | None = None, seed: int | 
     except OSError as e:
         raise RigError(f"{path}: cannot read ({e.strerror})") from None
     except UnicodeDecodeError as e:
-        raise RigError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02X} at offset {e.start}): "
+        line = e.object[:e.start].count(b"\n") + 1
+        raise RigError(f"{path}:{line}: not UTF-8 text (byte 0x{e.object[e.start]:02X} at offset {e.start}): "
                        "a rig file is TOML") from None
     try:
         raw = tomllib.loads(text)

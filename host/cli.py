@@ -212,7 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     q = leaf(rsub, "profile", "Fig. D.6: 5 s holds at 0..172 kPa up and down, then a 45 s ramp")
     q.add_argument("address", type=address_arg, metavar="ADDRESS")
-    q.add_argument("--csv", metavar="FILE", help="write the trace (time_s, phase, setpoint_kpa, counts10, kPa)")
+    q.add_argument("--csv", metavar="FILE|-", help="write the trace (time_s, phase, setpoint_kpa, counts10, kPa); "
+                   "- for stdout")
     q.add_argument("--hold", type=seconds, default=5.0, metavar="S", help="seconds per hold (default 5)")
     q.add_argument("--ramp", type=seconds, default=45.0, metavar="S", help="ramp duration (default 45)")
     q.add_argument("--interval-ms", type=interval_arg, default=DEFAULT_INTERVAL_MS, metavar="MS")
@@ -222,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("servo", type=address_arg, metavar="SERVO")
     q.add_argument("manual", type=address_arg, metavar="MANUAL")
     q.add_argument("--setpoint", type=_number, default=103.0, metavar="KPA", help="servo set point (default 103)")
-    q.add_argument("--csv", metavar="FILE", help="write the trace (time_s, phase, servo_kPa, manual_kPa)")
+    q.add_argument("--csv", metavar="FILE|-", help="write the trace (time_s, phase, servo_kPa, manual_kPa); - for "
+                   "stdout")
     q.add_argument("--interval-ms", type=interval_arg, default=DEFAULT_INTERVAL_MS, metavar="MS")
     q.set_defaults(func=cmd_disturbance)
 
@@ -594,6 +596,8 @@ def _run_protocol(args, out: TextIO, header: Sequence[str], run):
     """Open the board and run `run(board, on_row)`, its CSV rows written where `--csv` says as they
     come. Returns (result, port name), or None when the CSV went to stdout and nothing else is to be
     printed."""
+    if args.json and args.csv == "-":
+        raise UsageError("--json and --csv - both want stdout; give --csv a file name")
     with _csv_rows(args.csv, out, header) as on_row:
         with _open_board(args) as board:
             res = run(board, on_row)
@@ -947,7 +951,7 @@ def _note_other_bench(cal, port: str) -> None:
     belong to its gauges and conditioning board, a skin's fits to its sensors and actuators); a note,
     not an error: a real board may come back under another device name."""
     made_on = cal.meta.get("port")
-    if made_on and made_on.split("?", 1)[0] != port.split("?", 1)[0]:
+    if made_on and made_on != port:     # (a softloop:// query names another bench too: ?material=, ?seed=)
         print(f"{PROG}: note: the calibration was made on {made_on}; this run is on {port}", file=sys.stderr)
 
 

@@ -149,7 +149,7 @@ def test_broken_rig_files_name_file_and_line(tmp_path, text, line, msg):
 def test_a_rig_file_that_is_not_utf8_and_a_sketch_that_does_not_compile(tmp_path):
     p = tmp_path / "bin.toml"
     p.write_bytes(b'name = "t"\n\xff\xfe')
-    with pytest.raises(RigError, match=r"bin\.toml: not UTF-8 text \(byte 0xFF at offset 11\)"):
+    with pytest.raises(RigError, match=r"bin\.toml:2: not UTF-8 text \(byte 0xFF at offset 11\)"):
         build_rig(str(p))
     bad = tmp_path / "badsketch.py"
     bad.write_text("def (:\n")

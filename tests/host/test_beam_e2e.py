@@ -246,7 +246,9 @@ def test_a_run_that_loses_its_converter_keeps_its_csv_rows(capsys, calibration_f
     trace = tmp_path / "trace.csv"
     code, out, err = run(capsys, "--port", f"{PORT}?adc.disconnect_s=12", "beam", "pid", "--calibration",
                          calibration_file, "--step", "30", "--duration", "30", "--csv", str(trace))
-    assert code == 1 and err.count("\n") == 1 and "both SMA drivers set to 0, control stopped" in err, err
+    note, error = err.splitlines()           # (the URL differs from the calibration's: a note first)
+    assert note.startswith("softloop: note: the calibration was made on ") and "disconnect_s=12" in note
+    assert code == 1 and "both SMA drivers set to 0, control stopped" in error, err
     rows = list(csv.reader(trace.open()))
     assert rows[0][0] == "time_s" and len(rows) > 50
     t = [float(r[0]) for r in rows[1:]]

@@ -66,6 +66,8 @@ def one_line(err: str) -> str:
     (["--port", NO_PORT, "log", "38"], 2, "required: --duration"),
     (["--port", NO_PORT, "log", "38", "38", "--duration", "1"], 2, "listed twice"),
     (["--port", NO_PORT, "log", "38", "--duration", "1", "--json", "--csv", "-"], 2, "both want stdout"),
+    (["--port", NO_PORT, "--json", "regulator", "profile", "38", "--csv", "-"], 2, "both want stdout"),
+    (["--port", NO_PORT, "--json", "regulator", "disturbance", "38", "39", "--csv", "-"], 2, "both want stdout"),
     (["--port", NO_PORT, "regulator", "step-test", "38", "--duration", "1e300"], 2, "at most 604800 s (a week)"),
     (["--port", NO_PORT, "--timeout", "1e9", "info"], 2, "--timeout: at most 604800 s (a week)"),
     (["--port", NO_PORT, "log", *map(str, range(8, 17)), "--duration", "1", "--interval-ms", "100"], 2,

@@ -388,8 +388,9 @@ def test_cli_calibrate_learn_track(tmp_path, capsys):
     trace = tmp_path / "stopped.csv"
     assert main(["--port", gone, "skin", "track", "--calibration", str(cal), "--trajectory", "step",
                  "--controller", "feedback", "--duration", "30", "--csv", str(trace)]) == 1
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "not answering" in err and "actuators vented, control stopped" in err, err
+    note, error = capsys.readouterr().err.splitlines()   # (another URL than the calibration's: a note first)
+    assert note.startswith("softloop: note: the calibration was made on ")
+    assert "not answering" in error and "actuators vented, control stopped" in error, error
     rows = trace.read_text().splitlines()
     assert rows[0].startswith("time_s,kxd_1") and len(rows) > 20
     # on another bench the run goes ahead, with one line that says so
