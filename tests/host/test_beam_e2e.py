@@ -231,7 +231,8 @@ def test_pid_when_the_ads1115_is_elsewhere(capsys, calibration_file):
     code, out, err = run(capsys, "--port", port, "beam", "pid", "--calibration", calibration_file,
                          "--step", "30", "--duration", "5")
     assert code == 1 and out == ""
-    assert err == ("softloop: error: no ADS1115 ACKs at I2C address 72 (0x48): both SMA drivers set to 0, "
+    assert err == (f"softloop: note: the calibration was made on {PORT}; this run is on {port}\n"    # another bench
+                   "softloop: error: no ADS1115 ACKs at I2C address 72 (0x48): both SMA drivers set to 0, "
                    "control stopped\n")
     code, out, err = run(capsys, "--port", port, "beam", "calibrate")
     assert code == 1 and err == "softloop: error: no ADS1115 ACKs at I2C address 72 (0x48)\n"
