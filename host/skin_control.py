@@ -300,7 +300,6 @@ class TrackResult:
                     f(s.kx_true[k]), f(s.ky_true[k])]
         return tuple(row)
 
-
     def report(self, band: float | None = None) -> list[dict[str, Any]]:
         return [segment_report(s, self.reference, band, self.max_psi) for s in self.segments]
 
@@ -465,7 +464,7 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
     traces = [SegmentTrace(s.number) for s in skins]
     result = TrackResult(controller, refs[0], traces, {s.number: c.kb_n_m2 for s, c in zip(skins, ctrls)},
                          max_psi)
-    lost = _BoardFaults(skins, progress)
+    faults = _BoardFaults(skins, progress)
     duration = max(r.duration_s for r in refs)
     with _venting(skins, "control"):
         _prepare(skins)
@@ -475,7 +474,7 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
             for t, frame in stream.timed_frames(duration):
                 dt = 0.0 if t_prev is None else t - t_prev
                 t_prev = t
-                lost.note(t, frame)
+                faults.note(t, frame)
                 truths = _camera_truth(camera, len(skins)) if camera is not None else None
                 for k, (s, c, tr) in enumerate(zip(skins, ctrls, traces)):
                     kxd, kyd = c.reference(t)
@@ -497,9 +496,9 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
                     tr.ky_true.append(kt[1])
                 if on_row is not None:
                     on_row(result.csv_row(len(traces[0]) - 1))
-    result.events += lost.events
-    for a in sorted(lost.addresses):
-        result.events.append(f"{lost.skin_of(a).sensors[a].name}: estimation continued on the remaining sensors "
+    result.events += faults.events
+    for a in sorted(faults.addresses):
+        result.events.append(f"{faults.skin_of(a).sensors[a].name}: estimation continued on the remaining sensors "
                              "(eq. 6.2)")
     return result
 
@@ -529,7 +528,7 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
         raise ValueError("one list of four pressures per skin")
     check_hold_pressures(pressures_psi)
     camera = (instruments_of(firmata) or {}).get("camera") if truth else None
-    lost = _BoardFaults(skins, progress)
+    faults = _BoardFaults(skins, progress)
     with _venting(skins, "estimate"):
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
@@ -540,13 +539,13 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
             frames = stream.frames_for(settle_s)
             t0 = frames[0].t_s
             for fr in frames:
-                lost.note(fr.t_s - t0, fr)
+                faults.note(fr.t_s - t0, fr)
             ests = {s.number: s.calibration.estimator() for s in skins}
             states: dict[int, list[State]] = {s.number: [] for s in skins}
             truths: dict[int, list[tuple[float, float]]] = {s.number: [] for s in skins}
             for fr in stream.frames_for(average_s):
                 t = fr.t_s - t0
-                lost.note(t, fr)
+                faults.note(t, fr)
                 tr = _camera_truth(camera, len(skins)) if camera is not None else None
                 for k, s in enumerate(skins):
                     states[s.number].append(_estimate(s, ests[s.number], fr, t))
@@ -560,7 +559,7 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
         doc = {"skin": s.number, "pressures_psi": list(ps), "kx_per_m": kx, "ky_per_m": ky,
                "kx_sd_per_m": float(np.std([x.kx for x in st])), "ky_sd_per_m": float(np.std([x.ky for x in st])),
                "sensors": _sensor_text(st[-1]), "degraded": any(x.degraded for x in st),
-               "lost_sensors": lost.names(s)}
+               "lost_sensors": faults.names(s)}
         if truths[s.number]:
             tx = float(np.mean([v[0] for v in truths[s.number]]))
             ty = float(np.mean([v[1] for v in truths[s.number]]))

@@ -114,7 +114,8 @@ What this does to the calibration of sect. 4.6 (host/beam_calibration.py through
   (prismatic / non-prismatic / non-homogeneous, random orders 0-3 through the rig), against
   0.014-0.029 deg with the jig on the span itself (``jig_free_length_m`` 10 um: the gauges and the ADC
   alone); orders 0 and 1 gave 0.7-1.4 / 1.2-1.7 / 1.0-1.4 deg at 10 mm, 1.2-2.7 / 2.4-3.3 / 1.7-2.6 at
-  20 mm and 2.4-4.4 / 2.5-4.7 / 2.7-4.4 at 40 mm (with the 1 mN m kink of the table below). Sect. 4.6 reports 10.6 / 5.13 / 7.53 deg: larger, and
+  20 mm and 2.4-4.4 / 2.5-4.7 / 2.7-4.4 at 40 mm (with the 1 mN m kink of the table below). Sect. 4.6
+  reports 10.6 / 5.13 / 7.53 deg: larger, and
   ranked the other way round.
 
 Where the scatter comes from (orders 0 and 1 through the rig, with one source at a time switched off

@@ -17,8 +17,8 @@ at a time (plants/beam.py, "Where the scatter comes from"): the cold coils' de-t
 three (0.22-0.35 deg alone, nearly the same on each), the non-prismatic beam's kink adds a systematic
 step eq. 4.1 cannot fit (0.08 deg alone against 0.02-0.05 at half its present size; at its present size,
 set by the beam's hunting under PID, it lifts the beam's intervals by 0.06 deg), and the one source
-ranked as in 4.6, the span's creep (non-prismatic < non-homogeneous < prismatic alone), is a third of the outside's creep
-and a fifth of the de-twinning. Localization ranks the non-homogeneous beam best, so no physically
+ranked as in 4.6, the span's creep (non-prismatic < non-homogeneous < prismatic alone), is a third of
+the outside's creep and a fifth of the de-twinning. Localization ranks the non-homogeneous beam best, so no physically
 grounded mechanism found gives 4.6's order; two strict xfails record the two gaps, the sizes and the
 order. Of 4.6's order only "prismatic about twice non-prismatic" is statistically significant with 27
 points per fit: two intervals compare as an F(24, 24) ratio of variances, 1.51x at 5 % two-sided, so
