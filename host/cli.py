@@ -877,26 +877,22 @@ def _beam_gains(args, cal):
                        base.kd if args.kd is None else args.kd)
 
 
-def _write_outputs(args, out: TextIO, rows, plot) -> bool:
-    """CSV (file or stdout) and PNG of a result made whole at the end; True when the CSV went to
-    stdout (print nothing else)."""
-    if args.plot:
-        plot(args.plot)
-    if args.csv == "-":
-        _write_csv(rows, out)
-        return True
-    with _result_file(args.csv) as fh:
-        if fh is not None:
-            _write_csv(rows, fh)
-    return False
-
-
 def _plot_after_streaming(args, plot) -> bool:
     """The PNG of a run whose CSV rows were written as they came (`_csv_rows`); True when the CSV
     went to stdout (print nothing else)."""
     if args.plot:
         plot(args.plot)
     return args.csv == "-"
+
+
+def _write_outputs(args, out: TextIO, rows, plot) -> bool:
+    """PNG and CSV (file or stdout) of a result made whole at the end; True when the CSV went to
+    stdout (print nothing else)."""
+    to_stdout = _plot_after_streaming(args, plot)
+    with _result_file(args.csv) as fh:
+        if fh is not None or to_stdout:
+            _write_csv(rows, fh if fh is not None else out)
+    return to_stdout
 
 
 def _check_beam_outputs(args) -> None:
