@@ -15,6 +15,7 @@ import io
 import json
 import math
 import os
+import re
 import sys
 from typing import Any, Callable, Iterator, Sequence, TextIO
 
@@ -131,6 +132,9 @@ def _unit_choice(*units: str) -> Callable[[str], str]:
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line instead of usage + message
         where = self.prog[len(PROG):].strip()
+        missing = re.fullmatch(r"argument (--[\w-]+)(?:/-\w)?: expected one argument", message)
+        if missing:   # argparse takes a value such as "-5,0,0,0" for an option
+            message += f" (a value that starts with '-' is written {missing[1]}=VALUE)"
         raise UsageError(f"{where}: {message}" if where else message)
 
 
