@@ -120,7 +120,8 @@ What this does to the calibration of sect. 4.6 (host/beam_calibration.py through
 
 Where the scatter comes from (orders 0 and 1 through the rig, with one source at a time switched off
 in a scratch copy of the model or left alone with all others off; "outside elastic" has all five
-off; de-twinning off means critical stresses out of reach, so the cold coils are elastic; measured
+off; de-twinning off means critical stresses out of reach, so the cold coils stay elastic and taut
+across the range, with no slack band; measured
 with the non-prismatic kink at 1 mN m, before it was raised to 2.15 mN m, which gives the last row)::
 
                                prismatic     non-prismatic   non-homogeneous
@@ -136,11 +137,21 @@ with the non-prismatic kink at 1 mN m, before it was raised to 2.15 mN m, which 
     outside elastic            0.03  0.03    0.02  0.02      0.05  0.05
     all sources, kink 2.15     0.18  0.29    0.33  0.43      0.24  0.33
 
-Under the jig, ``theta_jig = theta + M / k_o`` for the held span: any history-dependent torque ``M``
+Under the jig, ``theta_jig = theta + M / k_o`` for the held span: any torque ``M``
 on the span shows in the scale angle as ``M / k_o`` against the same gauge reading, and ``k_o`` (the
-2 mm of Smooth-Sil bone) is the same on all three beams, so the beams rank as their history torques
-do. The cold coils' de-twinning dominates all three (the plateau's ~0.07 N spread at the 30 mm horns,
-~2 mN m) and is nearly the same on each (their chord geometry ranks it P < NP < NH by 20-40 %). The
+2 mm of Smooth-Sil bone) is the same on all three beams. The part of ``M`` that is not linear in the
+angle leaves a residual at each angle that eq. 4.1's straight line cannot fit; the part that depends
+on the history, a scatter between the repeats of an angle. The first sets the intervals: on order 0
+the three repeats of an angle agree within 0.033 / 0.039 / 0.040 deg rms (P / NP / NH), while the
+per-angle mean residuals are 0.067 / 0.134 / 0.093 deg rms, an odd S-shaped pattern alike on the three
+beams. Its main part is the cold coils once de-twinned: the calibration's first visits to +-60 deg
+stretch each coil along its plateau, after which both hang nearly slack at zero (0.02-0.04 N) and the
+shorter one goes slack beyond 10-15 deg while the longer one pulls 0.05 N at 15 deg and 0.12 N at
+60 deg, so the coils' share of the held stiffness halves beyond ~12 deg (the "de-twinning" rows of
+the table). It is nearly the same on each beam (their chord geometry ranks it P < NP < NH by
+20-40 %), and it is not history: one jig sweep to +-60 deg before the points, as a lab breaking the
+structure in would make, moves the intervals by at most 0.07 deg either way (orders 0-3, measured
+with the sweep added in a scratch copy of the host's calibration). The
 non-prismatic beam comes out largest because its kink (below) adds a fixed 2.15 mN m step in the held
 torque at |theta| = 26-34 deg that eq. 4.1's straight line cannot follow. The one source ranked as in
 4.6 is the span's creep, ``k_1`` = 1.14 / 0.70 / 0.76 mN m/rad: the all-Smooth-Sil prismatic span is
@@ -172,9 +183,9 @@ added. And of 4.6's order only part is evidence: with 24 degrees of freedom per 
 intervals differ at the 5 % level only beyond a ratio of 1.51 (the F(24, 24) quantile, square-rooted):
 prismatic / non-prismatic 2.07 does (p = 0.0007), non-homogeneous / non-prismatic 1.47 (p = 0.07) and
 prismatic / non-homogeneous 1.41 (p = 0.10) do not. Sizes: any compliance between where the angle is
-set and the gauges gives scatter only in proportion to the history-dependent part of the holding
-torque and a free-use bias in proportion to all of it, so thesis-sized intervals from the structure
-need history-dependent torques of the order of the elastic ones. With the outside clamped at the very
+set and the gauges gives scatter only in proportion to the part of the holding torque that is not
+linear in the angle or depends on the history, and a free-use bias in proportion to all of it, so
+thesis-sized intervals from the structure need such torques of the order of the elastic ones. With the outside clamped at the very
 end, ~10 deg on the prismatic beam takes an outside creep fraction near 1 at ~1.5 s, or pad friction
 of ~2.5 mN m (25 times the estimate below: the free beam would stick 6-9 deg short of equilibrium and
 miss its 0.7 A and cooling behaviour). None of this is calibrated in: creep and friction keep their

@@ -12,9 +12,12 @@ What the thesis reports (sect. 4.6): 95 % intervals of 10.6 deg (prismatic), 5.1
 and 7.53 deg (non-homogeneous). The structure, with its estimated friction and creep and the jig
 clamping next to the moving bracket, gives 0.18-0.29 / 0.33-0.43 / 0.24-0.33 deg over orders 0-3
 (0.175 / 0.334 / 0.238 for order 0, 0.287 / 0.428 / 0.330 for order 1): prismatic < non-homogeneous <
-non-prismatic, the non-prismatic beam largest where the thesis has it smallest. Measured one source
-at a time (plants/beam.py, "Where the scatter comes from"): the cold coils' de-twinning dominates all
-three (0.22-0.35 deg alone, nearly the same on each), the non-prismatic beam's kink adds a systematic
+non-prismatic, the non-prismatic beam largest where the thesis has it smallest. The residual is a fixed
+pattern over the angles, not history: the repeats of an angle agree within ~0.04 deg rms on all three
+beams, against 0.07-0.13 deg rms for the per-angle means. Measured one source at a time (plants/beam.py,
+"Where the scatter comes from"): the cold coils, de-twinned by the first visits to +-60 deg, dominate
+all three (0.22-0.35 deg alone, nearly the same on each: the shorter one goes slack beyond ~12 deg, so
+the held torque changes slope there), the non-prismatic beam's kink adds a systematic
 step eq. 4.1 cannot fit (0.08 deg alone against 0.02-0.05 at half its present size; at its present size,
 set by the beam's hunting under PID, it lifts the beam's intervals by 0.06 deg), and the one source
 ranked as in 4.6, the span's creep (non-prismatic < non-homogeneous < prismatic alone), is a third of
@@ -26,6 +29,7 @@ P/NP = 2.07 (p = 0.0007) is, NH/NP = 1.47 (p = 0.066) and P/NH = 1.41 (p = 0.10)
 """
 
 import functools
+import math
 
 import pytest
 
@@ -69,6 +73,26 @@ def test_another_order_gives_a_different_but_similar_interval(beam):
     assert 0.25 < b.interval95_deg / a.interval95_deg < 4.0
 
 
+@pytest.mark.parametrize("beam", BEAMS)
+def test_the_residual_is_a_fixed_pattern_over_the_angles_not_history(beam):
+    """What eq. 4.1 leaves is mostly the same at each repeat of an angle (the held torque's
+    nonlinearity), with a small spread between the repeats (the structure's history): measured
+    2026-12-24 on order 0, per-angle means 0.067 / 0.134 / 0.093 deg rms, repeats within 0.033 /
+    0.039 / 0.040 (P / NP / NH; 18 degrees of freedom)."""
+    cal = calibration(beam, 0)
+    residual: dict[float, list[float]] = {}
+    for p in cal.points:
+        residual.setdefault(p.angle_deg, []).append(cal.a0 + cal.a1 * p.v1 + cal.a2 * p.v2 - p.angle_deg)
+    assert sorted(residual) == [-60 + 15 * k for k in range(9)] and {len(r) for r in residual.values()} == {3}
+    means = {a: sum(r) / 3 for a, r in residual.items()}
+    fixed = math.sqrt(sum(m * m for m in means.values()) / len(means))
+    history = math.sqrt(sum((x - means[a]) ** 2 for a, r in residual.items() for x in r) / (len(cal.points) - 9))
+    print(f"{beam}: per-angle means {fixed:.3f} deg rms, repeats within {history:.3f}")
+    assert 0.005 < history < 0.7 * fixed
+    # odd in the angle: the two coils and the two gauges are mirror images
+    assert sum(means[a] * means[-a] for a in means if a > 0) < 0
+
+
 @pytest.mark.xfail(strict=True, reason="sizes: the structure (outside compliance under the jig, pad friction "
                    "and creep at their estimates, the coils' de-twinning) gives 0.18-0.43 deg, not sect. 4.6's "
                    "5-11 deg; thesis-sized scatter needs history torques of the order of the elastic ones, or a "
@@ -80,8 +104,8 @@ def test_thesis_interval_sizes():
         assert abs(got[beam] - want) <= 0.35 * want, got
 
 
-@pytest.mark.xfail(strict=True, reason="order: 0.175 / 0.334 / 0.238 deg (P / NP / NH): the coils' "
-                   "de-twinning (nearly beam-independent) dominates, the kink adds a systematic step to the "
+@pytest.mark.xfail(strict=True, reason="order: 0.175 / 0.334 / 0.238 deg (P / NP / NH): the de-twinned "
+                   "cold coils' slack beyond ~12 deg (a fixed nonlinearity, nearly beam-independent) dominates, the kink adds a systematic step to the "
                    "non-prismatic beam, and span creep, the one source ranked as 4.6, is a fifth of it; "
                    "localization ranks the non-homogeneous beam best (plants/beam.py, 'Where the scatter "
                    "comes from')")
