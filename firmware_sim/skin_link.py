@@ -25,8 +25,9 @@ design rule (sect. 8.2).
 Instruments (`TensileFixtureControl`, `ActuatorFixtureControl`): the Instron of seed 7.3.1/7.3.2
 addressed by the I2C address of the board the host knows the part by. While the fixture holds a
 sensor, its board measures the loose sensor at the fixture's length instead of the skin's; while it
-holds an actuator, the regulator's chamber keeps the fixture's length and the fixture's load cell
-reads the actuator's force at the chamber's pressure. `CameraControl` and `RulerControl` give the
+holds an actuator, the regulator's chamber keeps the fixture's length, the fixture's load cell
+reads the actuator's force at the chamber's pressure, and the actuator is off its skin: the segment
+feels no pull from it, whatever its pressure (the lab characterised loose actuators, 7.3.2). `CameraControl` and `RulerControl` give the
 plant's camera and ruler (`plants/skin_instruments.py`) the form the host reads: per segment
 curvatures and the tip, and Delta_skin of a skin numbered from 1.
 """
@@ -90,7 +91,8 @@ class SkinLink:
             return
         for link in self.pneumatics:
             link.sync()
-        self.robot.set_pressures_pa([c.pressure_pa for c in self.chambers])
+        held = self._held_actuators
+        self.robot.set_pressures_pa([0.0 if i in held else c.pressure_pa for i, c in enumerate(self.chambers)])
         self.robot.step((t_ns - self.t) / S)
         self.t = t_ns
         self.ticks += 1

@@ -129,6 +129,8 @@ def test_actuator_fixture_reads_a_force_that_grows_with_pressure():
     rig.sim.run(until=rig.sim.now + int(1.0 * S))
     assert rig.actuators["skin1.a2"].length_m == pytest.approx(0.100)   # the robot no longer moves it
     assert fixture.force_n() > f0 + 5.0
+    # off its skin, the inflated actuator does not bend the segment
+    assert max(abs(k) for k in rig.skin_robots["robot"].curvatures_xy_per_m()[0]) < 0.01
     fixture.release()
     rig.sim.run(until=rig.sim.now + int(0.1 * S))
     robot_len = rig.skin_robots["robot"].actuator_lengths_m()[1]
