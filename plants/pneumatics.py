@@ -836,29 +836,9 @@ class PneumaticPlant:
                         # an open valve across which the pressures have equalised is quiet
                         if s0 < 1.0 or abs(c.ps - pmi) > OPEN_VALVE_QUIET_DP_PA:
                             mv = True
-                        if s0 < 1.0:
-                            t_full = (1.0 - s0) / r_in
-                            if h <= t_full:
-                                s1 = s0 + r_in * h
-                                sa = 0.5 * (s0 + s1)
-                            else:
-                                s1 = 1.0
-                                sa = (0.5 * (s0 + 1.0) * t_full + (h - t_full)) / h
-                            c.s_in = s1
-                        else:
-                            sa = 1.0
                     elif s0 > 0.0:
                         mv = True
-                        t_zero = s0 / f_in
-                        if h <= t_zero:
-                            s1 = s0 - f_in * h
-                            sa = 0.5 * (s0 + s1)
-                        else:
-                            s1 = 0.0
-                            sa = 0.5 * s0 * t_zero / h
-                        c.s_in = s1
-                    else:
-                        sa = 0.0
+                    c.s_in, sa = _valve_ramp(c.on_in, s0, h, r_in, f_in)
                     if sa > 0.0:
                         kk = kin * sa
                         pu = c.ps
@@ -887,29 +867,9 @@ class PneumaticPlant:
                     if c.on_out:
                         if s0 < 1.0 or abs(pmi - patm) > OPEN_VALVE_QUIET_DP_PA:
                             mv = True
-                        if s0 < 1.0:
-                            t_full = (1.0 - s0) / r_out
-                            if h <= t_full:
-                                s1 = s0 + r_out * h
-                                sa = 0.5 * (s0 + s1)
-                            else:
-                                s1 = 1.0
-                                sa = (0.5 * (s0 + 1.0) * t_full + (h - t_full)) / h
-                            c.s_out = s1
-                        else:
-                            sa = 1.0
                     elif s0 > 0.0:
                         mv = True
-                        t_zero = s0 / f_out
-                        if h <= t_zero:
-                            s1 = s0 - f_out * h
-                            sa = 0.5 * (s0 + s1)
-                        else:
-                            s1 = 0.0
-                            sa = 0.5 * s0 * t_zero / h
-                        c.s_out = s1
-                    else:
-                        sa = 0.0
+                    c.s_out, sa = _valve_ramp(c.on_out, s0, h, r_out, f_out)
                     if sa > 0.0:
                         kk = kout * sa
                         if pmi >= patm:  # forward: manifold -> atmosphere
@@ -1052,6 +1012,27 @@ class PneumaticPlant:
                 moving = True
             rate_l[k] = rk / h
         self._moving = moving
+
+
+def _valve_ramp(on: bool, s0: float, h: float, rise: float, fall: float) -> tuple[float, float]:
+    """A valve's opening after a substep of ``h`` seconds from ``s0``, and its mean over the substep:
+    the opening ramps linearly at ``rise`` (1/s) up to 1 while the coil is energised and at ``fall``
+    down to 0 while it is not (see the module docstring)."""
+    if on:
+        if s0 >= 1.0:
+            return 1.0, 1.0
+        t_full = (1.0 - s0) / rise
+        if h <= t_full:
+            s1 = s0 + rise * h
+            return s1, 0.5 * (s0 + s1)
+        return 1.0, (0.5 * (s0 + 1.0) * t_full + (h - t_full)) / h
+    if s0 <= 0.0:
+        return 0.0, 0.0
+    t_zero = s0 / fall
+    if h <= t_zero:
+        s1 = s0 - fall * h
+        return s1, 0.5 * (s0 + s1)
+    return 0.0, 0.5 * s0 * t_zero / h
 
 
 def _laminar_factor(b: float) -> float:
