@@ -131,6 +131,26 @@ class Calibration:
     def fitted(self) -> np.ndarray:
         return np.array([self.angle_deg(p.v1, p.v2) for p in self.points])
 
+    def residual_by_angle(self) -> dict[float, float]:
+        """Eq. 4.1's mean residual (degrees) at each calibration angle."""
+        groups: dict[float, list[float]] = {}
+        for p, fit in zip(self.points, self.fitted()):
+            groups.setdefault(p.angle_deg, []).append(float(fit) - p.angle_deg)
+        return {a: sum(r) / len(r) for a, r in sorted(groups.items())}
+
+    def residual_split(self) -> tuple[float, float] | None:
+        """(linearity, repeatability), degrees rms: the per-angle mean residuals (what eq. 4.1's plane
+        cannot follow, the same at every repeat) and the repeats' spread about their angle's mean
+        (pooled, with n minus the number of angles degrees of freedom: hysteresis and noise, what
+        4.6's randomized order is for). None without repeated angles."""
+        means = self.residual_by_angle()
+        dof = len(self.points) - len(means)
+        if not means or dof < 1:
+            return None
+        within = sum((float(fit) - p.angle_deg - means[p.angle_deg]) ** 2
+                     for p, fit in zip(self.points, self.fitted()))
+        return (math.sqrt(sum(m * m for m in means.values()) / len(means)), math.sqrt(within / dof))
+
     CSV_HEADER = ("order", "angle_deg", "v1", "v2", "scale_deg", "fit_deg", "residual_deg")
 
     @staticmethod
@@ -156,12 +176,20 @@ class Calibration:
             "residual_sd_deg": self.residual_sd_deg, "rmse_deg": self.rmse_deg,
             "interval95_deg": self.interval95_deg, "interval95_pct_full_scale": self.interval95_pct_fs,
             "n": self.n, "dof": self.dof, "xtx_inv": [list(r) for r in self.xtx_inv],
+            **self._split_doc(),
             **self.meta,
             "points": [{"order": p.order, "angle_deg": p.angle_deg, "v1": p.v1, "v2": p.v2,
                         "scale_deg": p.scale_deg, "fit_deg": float(self.angle_deg(p.v1, p.v2)),
                         "residual_deg": float(self.angle_deg(p.v1, p.v2) - p.angle_deg)}
                        for p in self.points],
         }
+
+    def _split_doc(self) -> dict[str, Any]:
+        split = self.residual_split()
+        if split is None:
+            return {}
+        return {"linearity_deg": split[0], "repeatability_deg": split[1],
+                "mean_residual_by_angle_deg": {f"{a:g}": m for a, m in self.residual_by_angle().items()}}
 
     def save(self, path: str | Path) -> None:
         try:

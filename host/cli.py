@@ -935,6 +935,11 @@ def cmd_beam_calibrate(args, out: TextIO) -> int:
     out.write(f"theta = {cal.a0:.3f} {cal.a1:+.3f}·V1 {cal.a2:+.3f}·V2   (degrees, volts)\n")
     out.write(f"95 % prediction interval {pm}{cal.interval95_deg:.2f}° ({cal.interval95_pct_fs:.2f} % of the "
               f"120° full scale); residual SD {cal.residual_sd_deg:.2f}°, RMSE {cal.rmse_deg:.2f}°\n")
+    split = cal.residual_split()
+    if split is not None:
+        worst = max(cal.residual_by_angle().items(), key=lambda am: abs(am[1]))
+        out.write(f"by angle: linearity {split[0]:.2f}° rms (eq. 4.1's mean error at an angle, largest "
+                  f"{worst[1]:+.2f}° at {worst[0]:+g}°), repeatability {split[1]:.2f}° rms (the repeats about it)\n")
     out.write("thesis (4.6): prismatic 10.6°, non-prismatic 5.13°, non-homogeneous 7.53°\n\n")
     fitted = cal.fitted()
     rows = [[str(p.order + 1), f"{p.angle_deg:+g}", f"{p.v1:.5f}", f"{p.v2:.5f}",

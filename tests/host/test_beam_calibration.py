@@ -99,6 +99,24 @@ def test_fit_refusals():
         fit_calibration(angles, 3.5 + 1e-4 * rng.standard_normal(27), 3.5 + 1e-4 * rng.standard_normal(27))
 
 
+def test_residual_split_into_linearity_and_repeatability_by_hand():
+    """Fit theta = V1 (a0 = a2 = 0, a1 = 1) and two readings at each of -15, 0, +15 deg whose residuals
+    are (+1, -1), (+0.5, +0.5), (0, +1): means 0, 0.5, 0.5, so linearity sqrt(0.5 / 3); the repeats'
+    squares about their means 2, 0, 0.5 over 6 - 3 degrees of freedom, so repeatability sqrt(2.5 / 3)."""
+    from host.beam_calibration import CalibrationPoint
+    readings = [(-15, -14.0), (-15, -16.0), (0, 0.5), (0, 0.5), (15, 15.0), (15, 16.0)]
+    pts = tuple(CalibrationPoint(i, float(a), v, 0.0) for i, (a, v) in enumerate(readings))
+    cal = Calibration(0.0, 1.0, 0.0, 1.0, 1.0, 1.0, len(pts), ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0)), pts)
+    assert cal.residual_by_angle() == {-15.0: 0.0, 0.0: 0.5, 15.0: 0.5}
+    assert cal.residual_split() == pytest.approx((math.sqrt(0.5 / 3), math.sqrt(2.5 / 3)))
+    doc = cal.as_dict()
+    assert doc["linearity_deg"] == pytest.approx(math.sqrt(0.5 / 3))
+    assert doc["mean_residual_by_angle_deg"] == {"-15": 0.0, "0": 0.5, "15": 0.5}
+    # one reading per angle: nothing to tell the two apart
+    single = Calibration(0.0, 1.0, 0.0, 1.0, 1.0, 1.0, 3, cal.xtx_inv, pts[::2])
+    assert single.residual_split() is None and "linearity_deg" not in single.as_dict()
+
+
 def test_file_round_trip(tmp_path):
     y, v1, v2 = synthetic(sd=1.0)
     from host.beam_calibration import CalibrationPoint

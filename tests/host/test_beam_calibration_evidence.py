@@ -29,7 +29,6 @@ P/NP = 2.07 (p = 0.0007) is, NH/NP = 1.47 (p = 0.066) and P/NH = 1.41 (p = 0.10)
 """
 
 import functools
-import math
 
 import pytest
 
@@ -80,13 +79,9 @@ def test_the_residual_is_a_fixed_pattern_over_the_angles_not_history(beam):
     2026-12-24 on order 0, per-angle means 0.067 / 0.134 / 0.093 deg rms, repeats within 0.033 /
     0.039 / 0.040 (P / NP / NH; 18 degrees of freedom)."""
     cal = calibration(beam, 0)
-    residual: dict[float, list[float]] = {}
-    for p in cal.points:
-        residual.setdefault(p.angle_deg, []).append(cal.a0 + cal.a1 * p.v1 + cal.a2 * p.v2 - p.angle_deg)
-    assert sorted(residual) == [-60 + 15 * k for k in range(9)] and {len(r) for r in residual.values()} == {3}
-    means = {a: sum(r) / 3 for a, r in residual.items()}
-    fixed = math.sqrt(sum(m * m for m in means.values()) / len(means))
-    history = math.sqrt(sum((x - means[a]) ** 2 for a, r in residual.items() for x in r) / (len(cal.points) - 9))
+    means = cal.residual_by_angle()
+    assert sorted(means) == [-60 + 15 * k for k in range(9)]
+    fixed, history = cal.residual_split()
     print(f"{beam}: per-angle means {fixed:.3f} deg rms, repeats within {history:.3f}")
     assert 0.005 < history < 0.7 * fixed
     # odd in the angle: the two coils and the two gauges are mirror images
@@ -95,7 +90,8 @@ def test_the_residual_is_a_fixed_pattern_over_the_angles_not_history(beam):
 
 @pytest.mark.xfail(strict=True, reason="sizes: the structure (outside compliance under the jig, pad friction "
                    "and creep at their estimates, the coils' de-twinning) gives 0.18-0.43 deg, not sect. 4.6's "
-                   "5-11 deg; thesis-sized scatter needs history torques of the order of the elastic ones, or a "
+                   "5-11 deg; thesis-sized scatter needs torques not linear in the angle, or history torques, of the "
+                   "order of the elastic ones, or a "
                    "compliant hold whose free-use over-read breaks the calibrated loop (plants/beam.py, 'The "
                    "outside and the jig')")
 def test_thesis_interval_sizes():

@@ -13,6 +13,8 @@ import csv
 import functools
 import json
 import os
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -101,11 +103,17 @@ def test_calibrate(capsys, calibration_file):
         assert abs(cal.angle_deg(p.v1, p.v2) - p.angle_deg) <= cal.interval95_deg
         if EMULATED:
             assert abs(p.scale_deg - p.angle_deg) <= 2.0             # the scale agrees with the jig
+    saved = json.loads(Path(calibration_file).read_text())        # three repeats: the residual split
+    assert set(saved["mean_residual_by_angle_deg"]) == {f"{a}" for a in range(-60, 61, 15)}
+    assert saved["linearity_deg"] > 0 and saved["repeatability_deg"] > 0
     doc = run_json(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1", "--seed", "5")
     assert doc["n"] == 9 and doc["interval95_deg"] < 11.0 and doc["file"] is None
+    assert "linearity_deg" not in doc                               # one reading per angle: no split
     code, out, err = run(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "1")
     assert code == 0 and "95 % prediction interval" in out and "theta =" in out
-    assert "single inputs, V1 = AIN0, V2 = AIN1" in out
+    assert "single inputs, V1 = AIN0, V2 = AIN1" in out and "linearity" not in out
+    code, out, err = run(capsys, "--port", PORT, "beam", "calibrate", "--repetitions", "2", "--seed", "1")
+    assert code == 0 and re.search(r"by angle: linearity \d\.\d\d° rms .* repeatability \d\.\d\d° rms", out)
 
 
 def png_pixels(path) -> np.ndarray:
