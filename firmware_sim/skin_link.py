@@ -27,9 +27,9 @@ addressed by the I2C address of the board the host knows the part by. While the 
 sensor, its board measures the loose sensor at the fixture's length instead of the skin's; while it
 holds an actuator, the regulator's chamber keeps the fixture's length, the fixture's load cell
 reads the actuator's force at the chamber's pressure, and the actuator is off its skin: the segment
-feels no pull from it, whatever its pressure (the lab characterised loose actuators, 7.3.2). `CameraControl` and `RulerControl` give the
-plant's camera and ruler (`plants/skin_instruments.py`) the form the host reads: per segment
-curvatures and the tip, and Delta_skin of a skin numbered from 1.
+feels no pull from it, whatever its pressure (the lab characterised loose actuators, 7.3.2).
+`CameraControl` and `RulerControl` give the plant's camera and ruler (`plants/skin_instruments.py`)
+the form the host reads: per segment curvatures and the tip, and Delta_skin of a skin numbered from 1.
 """
 
 from __future__ import annotations

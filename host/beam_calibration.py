@@ -131,24 +131,29 @@ class Calibration:
     def fitted(self) -> np.ndarray:
         return np.array([self.angle_deg(p.v1, p.v2) for p in self.points])
 
+    def residuals(self) -> np.ndarray:
+        """Eq. 4.1's estimate minus the set angle at each point (degrees)."""
+        return self.fitted() - np.array([p.angle_deg for p in self.points])
+
     def residual_by_angle(self) -> dict[float, float]:
         """Eq. 4.1's mean residual (degrees) at each calibration angle."""
         groups: dict[float, list[float]] = {}
-        for p, fit in zip(self.points, self.fitted()):
-            groups.setdefault(p.angle_deg, []).append(float(fit) - p.angle_deg)
+        for p, r in zip(self.points, self.residuals()):
+            groups.setdefault(p.angle_deg, []).append(float(r))
         return {a: sum(r) / len(r) for a, r in sorted(groups.items())}
 
     def residual_split(self) -> tuple[float, float] | None:
         """(linearity, repeatability), degrees rms: the per-angle mean residuals (what eq. 4.1's plane
         cannot follow, the same at every repeat) and the repeats' spread about their angle's mean
         (pooled, with n minus the number of angles degrees of freedom: hysteresis and noise, what
-        4.6's randomized order is for). None without repeated angles."""
+        4.6's randomized order is for). None without repeated angles. A mean of r repeats keeps
+        1/sqrt(r) of their spread, so linearity is never quite zero (0.02 deg of the prismatic
+        bench's 0.07)."""
         means = self.residual_by_angle()
         dof = len(self.points) - len(means)
         if not means or dof < 1:
             return None
-        within = sum((float(fit) - p.angle_deg - means[p.angle_deg]) ** 2
-                     for p, fit in zip(self.points, self.fitted()))
+        within = sum((float(r) - means[p.angle_deg]) ** 2 for p, r in zip(self.points, self.residuals()))
         return (math.sqrt(sum(m * m for m in means.values()) / len(means)), math.sqrt(within / dof))
 
     CSV_HEADER = ("order", "angle_deg", "v1", "v2", "scale_deg", "fit_deg", "residual_deg")
@@ -179,9 +184,8 @@ class Calibration:
             **self._split_doc(),
             **self.meta,
             "points": [{"order": p.order, "angle_deg": p.angle_deg, "v1": p.v1, "v2": p.v2,
-                        "scale_deg": p.scale_deg, "fit_deg": float(self.angle_deg(p.v1, p.v2)),
-                        "residual_deg": float(self.angle_deg(p.v1, p.v2) - p.angle_deg)}
-                       for p in self.points],
+                        "scale_deg": p.scale_deg, "fit_deg": float(fit), "residual_deg": float(fit - p.angle_deg)}
+                       for p, fit in zip(self.points, self.fitted())],
         }
 
     def _split_doc(self) -> dict[str, Any]:

@@ -132,9 +132,9 @@ def _unit_choice(*units: str) -> Callable[[str], str]:
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line instead of usage + message
         where = self.prog[len(PROG):].strip()
-        missing = re.fullmatch(r"argument (--[\w-]+)(?:/-\w)?: expected one argument", message)
-        if missing:   # argparse takes a value such as "-5,0,0,0" for an option
-            message += f" (a value that starts with '-' is written {missing[1]}=VALUE)"
+        missing = re.fullmatch(r"argument (--[\w-]+): expected one argument", message)
+        if missing:   # also what argparse says when it takes a value such as "-5,0,0,0" for an option
+            message += f" (if the value starts with '-', write {missing[1]}=VALUE)"
         raise UsageError(f"{where}: {message}" if where else message)
 
 
@@ -941,10 +941,10 @@ def cmd_beam_calibrate(args, out: TextIO) -> int:
         out.write(f"by angle: linearity {split[0]:.2f}° rms (eq. 4.1's mean error at an angle, largest "
                   f"{worst[1]:+.2f}° at {worst[0]:+g}°), repeatability {split[1]:.2f}° rms (the repeats about it)\n")
     out.write("thesis (4.6): prismatic 10.6°, non-prismatic 5.13°, non-homogeneous 7.53°\n\n")
-    fitted = cal.fitted()
+    fitted, resid = cal.fitted(), cal.residuals()
     rows = [[str(p.order + 1), f"{p.angle_deg:+g}", f"{p.v1:.5f}", f"{p.v2:.5f}",
              "" if p.scale_deg is None else f"{p.scale_deg:+.1f}", f"{fitted[k]:+.2f}",
-             f"{fitted[k] - p.angle_deg:+.2f}"] for k, p in enumerate(cal.points)]
+             f"{resid[k]:+.2f}"] for k, p in enumerate(cal.points)]
     _table(["#", "angle (°)", "V1 (V)", "V2 (V)", "scale (°)", "fit (°)", "residual (°)"], rows, out)
     if args.out:
         out.write(f"\nsaved to {args.out}\n")

@@ -540,6 +540,7 @@ def characterize_actuator(firmata: Firmata, reg: Regulator, name: str, fixture: 
     """7.3.2 for one actuator: for each pressure, hold it from 110 mm down to 70 mm and read the force."""
     reg.ensure_present()
     ps, ls, fs = [], [], []
+    swept = False
     try:
         reg.set_mode("auto")
         for p in pressures_psi:
@@ -554,9 +555,12 @@ def characterize_actuator(firmata: Firmata, reg: Regulator, name: str, fixture: 
                 ps.append(p_meas)
                 fs.append(f_meas)
                 ls.append(float(l_mm))
+        swept = True
     finally:
         try:
             reg.set_setpoint(0.0, "psi")
+            if swept:   # vented before it goes back on the skin (full, it would yank the segment)
+                _settle_pressure(firmata, reg, 0.0)
         finally:
             fixture.release()
     return fit_actuator(ps, ls, fs, address=reg.address, name=name)

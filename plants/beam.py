@@ -140,18 +140,20 @@ with the non-prismatic kink at 1 mN m, before it was raised to 2.15 mN m, which 
 Under the jig, ``theta_jig = theta + M / k_o`` for the held span: any torque ``M``
 on the span shows in the scale angle as ``M / k_o`` against the same gauge reading, and ``k_o`` (the
 2 mm of Smooth-Sil bone) is the same on all three beams. The part of ``M`` that is not linear in the
-angle leaves a residual at each angle that eq. 4.1's straight line cannot fit; the part that depends
-on the history, a scatter between the repeats of an angle. The first sets the intervals: on order 0
-the three repeats of an angle agree within 0.033 / 0.039 / 0.040 deg rms (P / NP / NH), while the
-per-angle mean residuals are 0.067 / 0.134 / 0.093 deg rms, an odd S-shaped pattern alike on the three
-beams. Its main part is the cold coils once de-twinned: the calibration's first visits to +-60 deg
-stretch each coil along its plateau, after which both hang nearly slack at zero (0.02-0.04 N) and the
-shorter one goes slack beyond 10-15 deg while the longer one pulls 0.05 N at 15 deg and 0.12 N at
-60 deg, so the coils' share of the held stiffness halves beyond ~12 deg (the "de-twinning" rows of
-the table). It is nearly the same on each beam (their chord geometry ranks it P < NP < NH by
-20-40 %), and it is not history: one jig sweep to +-60 deg before the points, as a lab breaking the
-structure in would make, moves the intervals by at most 0.07 deg either way (orders 0-3, measured
-with the sweep added in a scratch copy of the host's calibration). The
+angle leaves a residual at each angle that eq. 4.1's straight line cannot fit (*linearity*: the rms
+of the per-angle mean residuals, ``host.beam_calibration.Calibration.residual_split``); the part that
+depends on the history, a scatter between the repeats of an angle (*repeatability*). Over orders 0-3
+linearity is 0.07-0.09 / 0.13-0.17 / 0.09-0.12 deg (P / NP / NH) and repeatability 0.03-0.10 deg on
+all three: the fixed pattern, an odd S-shape alike on the three beams, is the larger part on the
+jointed beams, about as large as the history on the prismatic one, and it is what ranks them. Its
+main part is the cold coils once de-twinned: the calibration's first visits to +-60 deg stretch each
+coil along its plateau, after which both hang nearly slack at zero (0.02-0.04 N) and the shorter one
+goes slack beyond 10-15 deg while the longer one pulls 0.05 N at 15 deg and 0.12 N at 60 deg, so the
+coils' share of the held stiffness halves beyond ~12 deg (the "de-twinning" rows of the table). It
+is nearly the same on each beam (their chord geometry ranks it P < NP < NH by 20-40 %), and the
+history is not that of the first stretch: jumping the jig to +60, -60 and 0 deg before the points,
+as a lab breaking the structure in would, moves the intervals by at most 0.034 deg (orders 0-3) and
+leaves the repeatability at 0.02-0.09 deg. The
 non-prismatic beam comes out largest because its kink (below) adds a fixed 2.15 mN m step in the held
 torque at |theta| = 26-34 deg that eq. 4.1's straight line cannot follow. The one source ranked as in
 4.6 is the span's creep, ``k_1`` = 1.14 / 0.70 / 0.76 mN m/rad: the all-Smooth-Sil prismatic span is
@@ -185,8 +187,8 @@ prismatic / non-prismatic 2.07 does (p = 0.0007), non-homogeneous / non-prismati
 prismatic / non-homogeneous 1.41 (p = 0.10) do not. Sizes: any compliance between where the angle is
 set and the gauges gives scatter only in proportion to the part of the holding torque that is not
 linear in the angle or depends on the history, and a free-use bias in proportion to all of it, so
-thesis-sized intervals from the structure need such torques of the order of the elastic ones. With the outside clamped at the very
-end, ~10 deg on the prismatic beam takes an outside creep fraction near 1 at ~1.5 s, or pad friction
+thesis-sized intervals from the structure need such torques of the order of the elastic ones.
+With the outside clamped at the very end, ~10 deg on the prismatic beam takes an outside creep fraction near 1 at ~1.5 s, or pad friction
 of ~2.5 mN m (25 times the estimate below: the free beam would stick 6-9 deg short of equilibrium and
 miss its 0.7 A and cooling behaviour). None of this is calibrated in: creep and friction keep their
 estimates, and tests/host/test_beam_calibration_evidence.py records the intervals, the order and both

@@ -1023,14 +1023,14 @@ def _valve_ramp(on: bool, s0: float, h: float, rise: float, fall: float) -> tupl
             return 1.0, 1.0
         t_full = (1.0 - s0) / rise
         if h <= t_full:
-            s1 = s0 + rise * h
+            s1 = min(s0 + rise * h, 1.0)     # (rounding at h == t_full must not leave it past 1)
             return s1, 0.5 * (s0 + s1)
         return 1.0, (0.5 * (s0 + 1.0) * t_full + (h - t_full)) / h
     if s0 <= 0.0:
         return 0.0, 0.0
     t_zero = s0 / fall
     if h <= t_zero:
-        s1 = s0 - fall * h
+        s1 = max(s0 - fall * h, 0.0)     # (nor below 0: a valve left at -1e-18 would never be quiet)
         return s1, 0.5 * (s0 + s1)
     return 0.0, 0.5 * s0 * t_zero / h
 

@@ -120,6 +120,7 @@ def test_tensile_fixture_holds_a_loose_sensor_and_the_count_is_linear_in_length(
 def test_actuator_fixture_reads_a_force_that_grows_with_pressure():
     rig = started()
     fixture = rig.instruments["actuator_fixture"]
+    rest = rig.skin_robots["robot"].curvatures_xy_per_m()[0]
     fixture.hold(11, 0.100)                     # the actuator regulator 11 fills, held at 100 mm
     assert rig.actuators["skin1.a2"].length_m == pytest.approx(0.100)
     f0 = fixture.force_n()
@@ -130,7 +131,7 @@ def test_actuator_fixture_reads_a_force_that_grows_with_pressure():
     assert rig.actuators["skin1.a2"].length_m == pytest.approx(0.100)   # the robot no longer moves it
     assert fixture.force_n() > f0 + 5.0
     # off its skin, the inflated actuator does not bend the segment
-    assert max(abs(k) for k in rig.skin_robots["robot"].curvatures_xy_per_m()[0]) < 0.01
+    assert rig.skin_robots["robot"].curvatures_xy_per_m()[0] == pytest.approx(rest, abs=1e-3)
     fixture.release()
     rig.sim.run(until=rig.sim.now + int(0.1 * S))
     robot_len = rig.skin_robots["robot"].actuator_lengths_m()[1]

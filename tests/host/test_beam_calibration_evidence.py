@@ -12,9 +12,10 @@ What the thesis reports (sect. 4.6): 95 % intervals of 10.6 deg (prismatic), 5.1
 and 7.53 deg (non-homogeneous). The structure, with its estimated friction and creep and the jig
 clamping next to the moving bracket, gives 0.18-0.29 / 0.33-0.43 / 0.24-0.33 deg over orders 0-3
 (0.175 / 0.334 / 0.238 for order 0, 0.287 / 0.428 / 0.330 for order 1): prismatic < non-homogeneous <
-non-prismatic, the non-prismatic beam largest where the thesis has it smallest. The residual is a fixed
-pattern over the angles, not history: the repeats of an angle agree within ~0.04 deg rms on all three
-beams, against 0.07-0.13 deg rms for the per-angle means. Measured one source at a time (plants/beam.py,
+non-prismatic, the non-prismatic beam largest where the thesis has it smallest. Split, the residual is
+a fixed pattern over the angles (linearity 0.07-0.09 / 0.13-0.17 / 0.09-0.12 deg rms over orders 0-3)
+and the structure's history (the repeats' spread, 0.03-0.10 deg on all three): the pattern ranks the
+beams, and breaking the structure in first changes little. Measured one source at a time (plants/beam.py,
 "Where the scatter comes from"): the cold coils, de-twinned by the first visits to +-60 deg, dominate
 all three (0.22-0.35 deg alone, nearly the same on each: the shorter one goes slack beyond ~12 deg, so
 the held torque changes slope there), the non-prismatic beam's kink adds a systematic
@@ -73,11 +74,12 @@ def test_another_order_gives_a_different_but_similar_interval(beam):
 
 
 @pytest.mark.parametrize("beam", BEAMS)
-def test_the_residual_is_a_fixed_pattern_over_the_angles_not_history(beam):
+def test_the_residual_is_mostly_a_fixed_pattern_over_the_angles(beam):
     """What eq. 4.1 leaves is mostly the same at each repeat of an angle (the held torque's
-    nonlinearity), with a small spread between the repeats (the structure's history): measured
-    2026-12-24 on order 0, per-angle means 0.067 / 0.134 / 0.093 deg rms, repeats within 0.033 /
-    0.039 / 0.040 (P / NP / NH; 18 degrees of freedom)."""
+    nonlinearity), with a smaller spread between the repeats (the structure's history): measured
+    2026-12-24 on order 0, linearity 0.067 / 0.134 / 0.093 deg rms, repeatability 0.033 / 0.039 /
+    0.040 (P / NP / NH; 18 degrees of freedom). On orders 1-3 the repeatability is 0.04-0.10 deg, as
+    large as the prismatic beam's linearity on order 1."""
     cal = calibration(beam, 0)
     means = cal.residual_by_angle()
     assert sorted(means) == [-60 + 15 * k for k in range(9)]
@@ -86,6 +88,28 @@ def test_the_residual_is_a_fixed_pattern_over_the_angles_not_history(beam):
     assert 0.005 < history < 0.7 * fixed
     # odd in the angle: the two coils and the two gauges are mirror images
     assert sum(means[a] * means[-a] for a in means if a > 0) < 0
+
+
+def test_breaking_the_structure_in_first_changes_little():
+    """The history in the residual is not the coils' first stretch: with the jig taken to +60, -60 and
+    0 deg before the points (the coils de-twinned from the first point on) the intervals move by
+    0.022 / 0.034 / 0.031 deg (P / NP / NH, order 0; at most 0.034 on orders 0-3) and keep their order."""
+    from host.beam import BeamSensor
+    from host.beam_calibration import positioner_for, read_gauges
+    broken_in = {}
+    for beam in BEAMS:
+        with Firmata.open(f"softloop://sma-{beam}") as board:
+            jig = positioner_for(board, answers=None, prompt_to=None)
+            sensor = BeamSensor(board)
+            sensor.ensure_present()
+            for angle in (60.0, -60.0, 0.0):
+                jig.move_to(angle)
+                read_gauges(sensor, 1.0, 0.5)
+            broken_in[beam] = calibrate(board, jig, seed=0).interval95_deg
+    for beam in BEAMS:
+        assert broken_in[beam] != calibration(beam, 0).interval95_deg
+        assert broken_in[beam] == pytest.approx(calibration(beam, 0).interval95_deg, abs=0.06)
+    assert broken_in["prismatic"] < broken_in["nonhomogeneous"] < broken_in["nonprismatic"]
 
 
 @pytest.mark.xfail(strict=True, reason="sizes: the structure (outside compliance under the jig, pad friction "
@@ -101,8 +125,8 @@ def test_thesis_interval_sizes():
 
 
 @pytest.mark.xfail(strict=True, reason="order: 0.175 / 0.334 / 0.238 deg (P / NP / NH): the de-twinned "
-                   "cold coils' slack beyond ~12 deg (a fixed nonlinearity, nearly beam-independent) dominates, the kink adds a systematic step to the "
-                   "non-prismatic beam, and span creep, the one source ranked as 4.6, is a fifth of it; "
+                   "cold coils' slack beyond ~12 deg (a fixed nonlinearity, nearly beam-independent) "
+                   "dominates, the kink adds a systematic step to the non-prismatic beam, and span creep, the one source ranked as 4.6, is a fifth of it; "
                    "localization ranks the non-homogeneous beam best (plants/beam.py, 'Where the scatter "
                    "comes from')")
 def test_thesis_order_non_prismatic_smallest():

@@ -73,9 +73,12 @@ def one_line(err: str) -> str:
     (["--port", NO_PORT, "log", *map(str, range(8, 17)), "--duration", "1", "--interval-ms", "100"], 2,
      "at most 8"),
     (["--timeout", "-1", "--port", NO_PORT, "info"], 2, "must be positive"),
-    # argparse reads a list that starts with '-' as an option: the line says how to pass it
-    (["--port", NO_PORT, "skin", "estimate", "--calibration", "c.json", "--pressures", "-5,0,0,0"], 2,
-     "--pressures: expected one argument (a value that starts with '-' is written --pressures=VALUE)"),
+    # a missing value, or one argparse reads as an option (a list starting with '-' before Python
+    # 3.14): the line says how to pass a value that starts with '-'
+    (["--port", NO_PORT, "skin", "estimate", "--calibration", "c.json", "--pressures"], 2,
+     "--pressures: expected one argument (if the value starts with '-', write --pressures=VALUE)"),
+    (["--port", NO_PORT, "skin", "estimate", "--calibration", "c.json", "--pressures", "-x"], 2,
+     "--pressures: expected one argument (if the value starts with '-', write --pressures=VALUE)"),
     (["--port", NO_PORT, "skin", "estimate", "--calibration", "c.json", "--pressures=-5,0,0,0"], 2,
      "pressure -5 psi is outside 0-30 psi"),
     # port errors: exit 1

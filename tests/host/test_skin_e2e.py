@@ -85,6 +85,32 @@ def test_calibration_is_plausible(dragon):
         assert f.a0 * 105.0 + f.a1 == pytest.approx(a0 * 105.0 + a1, rel=0.01)
 
 
+def test_an_actuator_goes_back_on_its_skin_vented(caplog):
+    """7.3.2 on the rig's fixture: the actuator is characterised off its skin and vented before it is
+    put back, so the segment is not yanked (at 25 psi it would overload it past eq. 8.31's buckling
+    force)."""
+    from host.skin import LAB_LAYOUTS, Skin, instruments_of
+    from host.regulator import PressureStream
+    from host.skin_calibration import ActuatorFixture, characterize_actuator
+    with Firmata.open(URL, timeout_s=10) as board:
+        skin = Skin(board, LAB_LAYOUTS[0])
+        skin.ensure_present()
+        skin.setup_regulators()
+        robot = board.port.rig.skin_robots["robot"]
+        rest = robot.curvatures_xy_per_m()[0]
+        reg = skin.regulators[0]
+        with caplog.at_level("WARNING"):
+            fixture = ActuatorFixture(instruments_of(board)["actuator_fixture"], None)
+            fit = characterize_actuator(board, reg, "A1", fixture, pressures_psi=[15.0, 25.0],
+                                        lengths_mm=[110.0, 100.0, 90.0])
+        assert fit.address == reg.address
+        assert reg.read_pressure("psi") < 1.0
+        with PressureStream(board, [reg.address], 10) as ps:       # 2 s back on the skin
+            ps.run_for(2.0)
+        assert np.hypot(*np.subtract(robot.curvatures_xy_per_m()[0], rest)) < 0.1
+    assert "exceeds the Timoshenko buckling force" not in caplog.text
+
+
 def test_state_estimation_over_table_7_1(dragon):
     from host.skin_control import TABLE_7_1_PSI, hold_pressures
     errors = []
@@ -190,7 +216,8 @@ def test_combined_settles_faster_than_feedback_on_smooth_sil(smooth_runs):
     "102-114 at 18.5 and 121-132 at 22 (eq. 7.3 at eq. 7.6's length takes the force at a length longer than the "
     "actuator's by the interface's stretch T / k_int and its larger arm, times a McKibben slope that grows with "
     "pressure, plus eq. 7.3's fit of the zero-clipped force: tests/host/test_skin_fig_7_4.py), and the step "
-    "needs ~15.5 psi, at the bottom of the learning's states (estimated 0.9-1.4 1/m), so Kb 107 overshoots it by 0.09 (camera 0.13) 1/m, less than feedback's 2.4 s transient costs. "
+    "needs ~15.5 psi, at the bottom of the learning's states (estimated 0.9-1.4 1/m), so Kb 107 overshoots it "
+    "by 0.09 (camera 0.13) 1/m, less than feedback's 2.4 s transient costs. "
     "On Dragon Skin, whose learning states lie higher (1.3-2.0 1/m), the same step is further below them and the "
     "thesis's ordering holds (test_feedback_alone_beats_feedforward_alone_on_dragon_skin); on Smooth-Sil it holds "
     "at phi = 90 deg (0.187 against 0.217) and at 0.4 1/m (0.161 against 0.179), not at 0.6-1.2 1/m along "
