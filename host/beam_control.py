@@ -41,7 +41,7 @@ from host.beam import (PWM_MAX, SAFE_MAX_PWM, BeamSensor, ClippedReading, SMADri
                        parse_coil)
 from host.beam_calibration import Calibration
 from host.beam_references import Program, ReferenceSignal, single
-from host.errors import FirmataError, HostError, NoDevice
+from host.errors import FirmataError, HostError, NoDevice, PortError
 from host.firmata import Firmata
 
 #: settling bands. The thesis gives none. Open loop, to within ±5 % of the final angle (the regulator
@@ -218,7 +218,9 @@ def _frames(firmata: Firmata, sensor: BeamSensor, drivers: SMADrivers, duration_
             for t, frame in stream.timed_frames(duration_s):
                 sensor.check_frame(frame)
                 step(t, frame.volts[0], frame.volts[1])
-    except (NoDevice, StaleConversion, ClippedReading, FirmataError) as exc:
+    except (NoDevice, StaleConversion, ClippedReading, FirmataError, PortError) as exc:
+        # (a vanished port too: the seed's Uno runs on its own 12 V supply, sect. 4.5.2, so it keeps
+        # driving its last PWM when the USB cable goes)
         raise _faulted(exc, drivers) from exc
     finally:
         drivers.safe_off()

@@ -25,12 +25,13 @@ Ground truth is not on the serial link: an emulated rig's port may carry ``port.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from host.capsensor import CapSensor
-from host.errors import FirmataTimeout, NoDevice
+from host.errors import FirmataError, FirmataTimeout, HostError, NoDevice, PortError
 from host.firmata import Firmata
 from host.regulator import PAPER_HALF_BAND, Mode, Regulator, State, describe_address
 from host.units import ASDX_030PD, kpa_to_psi
@@ -179,10 +180,6 @@ class Skin:
             reg.set_setpoint(0.0, "psi")
             reg.set_mode(Mode.AUTO)
 
-    def vent(self) -> list[str]:
-        """Every actuator to atmosphere; the actuators whose vent is not confirmed (``vent_all``)."""
-        return vent_all([self])
-
     def _send_vent(self) -> list[bool]:
         """The vent writes (manual mode, release) to every regulator, ignoring errors; per regulator,
         whether they went out."""
@@ -221,6 +218,30 @@ def vent_all(skins: Sequence[Skin]) -> list[str]:
     return unconfirmed
 
 
+class ControlStopped(HostError):
+    """A run stopped because the state could no longer be measured, or the board or its port was
+    lost; the actuators were vented (or the message says which could not be)."""
+
+
+@contextlib.contextmanager
+def venting(skins: Sequence[Skin], what: str):
+    """Vent every actuator once when the block ends, however it ends; a lost state, board or port
+    stops the block with one line (``ControlStopped``) that says whether the vent was confirmed: with
+    the regulators on their own supply, a pulled USB cable leaves them at their set points."""
+    vented = False
+    try:
+        yield
+    except (ControlStopped, NoDevice, FirmataError, PortError) as exc:
+        vented = True
+        unconfirmed = vent_all(skins)
+        text = " ".join(str(exc).split())
+        done = "actuators vented" if not unconfirmed else f"vent not confirmed for {', '.join(unconfirmed)}"
+        raise ControlStopped(f"{text}; {done}, {what} stopped") from (None if isinstance(exc, ControlStopped) else exc)
+    finally:
+        if not vented:
+            vent_all(skins)
+
+
 def clamp_psi(p: float, lo: float = MIN_PSI, hi: float = MAX_PSI) -> tuple[float, bool]:
     """`p` inside [lo, hi] and whether it had to be clamped (NaN → lo, clamped)."""
     if not math.isfinite(p):
@@ -232,5 +253,5 @@ def clamp_psi(p: float, lo: float = MIN_PSI, hi: float = MAX_PSI) -> tuple[float
     return float(p), False
 
 
-__all__ = ["LAB_LAYOUTS", "MAX_PSI", "MIN_PSI", "Skin", "SkinLayout", "clamp_psi", "detect_skins",
-           "instruments_of", "lab_layouts", "second_moment_m4", "vent_all"]
+__all__ = ["LAB_LAYOUTS", "MAX_PSI", "MIN_PSI", "ControlStopped", "Skin", "SkinLayout", "clamp_psi", "detect_skins",
+           "instruments_of", "lab_layouts", "second_moment_m4", "vent_all", "venting"]

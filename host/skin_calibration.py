@@ -55,7 +55,7 @@ from host.capsensor import SATURATED, CapSensor, CapStream, interleave
 from host.errors import ExperimentError
 from host.firmata import Firmata
 from host.regulator import PressureStream, Regulator
-from host.skin import LAB_LAYOUTS, Skin, SkinLayout, instruments_of, second_moment_m4
+from host.skin import LAB_LAYOUTS, Skin, SkinLayout, instruments_of, second_moment_m4, venting
 from host.skin_estimation import THESIS_OFFSET_PER_M, Estimator
 from host.units import psi_to_kpa
 
@@ -608,7 +608,7 @@ def calibrate(firmata: Firmata, layouts: Sequence[SkinLayout] = LAB_LAYOUTS[:1],
     tensile = TensileFixture(inst.get("tensile_fixture"), op)
     act_fix = ActuatorFixture(inst.get("actuator_fixture"), op)
     skins = [Skin(firmata, lay) for lay in layouts]
-    try:
+    with venting(skins, "calibration"):
         for s in skins:
             s.ensure_present()
             s.setup_regulators()
@@ -646,9 +646,6 @@ def calibrate(firmata: Firmata, layouts: Sequence[SkinLayout] = LAB_LAYOUTS[:1],
             offsets = measure_offset(firmata, skins, inst["camera"])
             cals = [replace(c, offset_per_m=e) for c, e in zip(cals, offsets)]
             offset_note = "camera"
-    finally:
-        for s in skins:
-            s.vent()
     return Calibration(tuple(cals), {"port": firmata.name, "repeats": sensor_repeats, "offset_from": offset_note})
 
 

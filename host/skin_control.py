@@ -48,7 +48,6 @@ a run ends, however it ends.
 
 from __future__ import annotations
 
-import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
@@ -56,9 +55,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from host import metrics
-from host.errors import FirmataError, HostError, NoDevice
 from host.firmata import Firmata
-from host.skin import MAX_PSI, MIN_PSI, REGULATOR_MAX_PSI, Skin, instruments_of, vent_all
+from host.skin import MAX_PSI, MIN_PSI, REGULATOR_MAX_PSI, ControlStopped, Skin, instruments_of, venting
 from host.skin_calibration import ActuatorFit, SkinCalibration, skin_stream
 from host.skin_estimation import EstimationError, Estimator, State
 from host.skin_learning import Commander, actuator_length_eq_7_6, frame_lengths
@@ -72,10 +70,6 @@ CONTROLLERS = ("feedforward", "feedback", "combined")
 #: settling band: within 10 % of the step's curvature, never narrower than this (1/m)
 SETTLING_FLOOR_PER_M = 0.3
 SETTLING_FRACTION = 0.10
-
-
-class ControlStopped(HostError):
-    """A run stopped because the state could no longer be measured; the actuators were vented."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -430,24 +424,6 @@ def _estimate(skin: Skin, estimator: Estimator, frame: Any, t: float) -> State:
         raise ControlStopped(f"skin {skin.number} at t = {t:.2f} s: {why}{exc}") from None
 
 
-@contextlib.contextmanager
-def _venting(skins: Sequence[Skin], what: str):
-    """Vent every actuator once when the block ends, however it ends; a lost state or board stops
-    the block with one line (``ControlStopped``) that says whether the vent was confirmed."""
-    vented = False
-    try:
-        yield
-    except (ControlStopped, NoDevice, FirmataError) as exc:
-        vented = True
-        unconfirmed = vent_all(skins)
-        text = " ".join(str(exc).split())
-        done = "actuators vented" if not unconfirmed else f"vent not confirmed for {', '.join(unconfirmed)}"
-        raise ControlStopped(f"{text}; {done}, {what} stopped") from (None if isinstance(exc, ControlStopped) else exc)
-    finally:
-        if not vented:
-            vent_all(skins)
-
-
 def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequence[Reference],
           controller: str, *, kb_n_m2: float | None | Sequence[float | None] = None, max_psi: float = MAX_PSI,
           truth: bool = False, kp: float = KP, kd: float = KD,
@@ -466,7 +442,7 @@ def track(firmata: Firmata, skins: Sequence[Skin], reference: Reference | Sequen
                          max_psi)
     faults = _BoardFaults(skins, progress)
     duration = max(r.duration_s for r in refs)
-    with _venting(skins, "control"):
+    with venting(skins, "control"):
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
             cmd = Commander(stream, skins)
@@ -529,7 +505,7 @@ def hold_pressures(firmata: Firmata, skins: Sequence[Skin], pressures_psi: Seque
     check_hold_pressures(pressures_psi)
     camera = (instruments_of(firmata) or {}).get("camera") if truth else None
     faults = _BoardFaults(skins, progress)
-    with _venting(skins, "estimate"):
+    with venting(skins, "estimate"):
         _prepare(skins)
         with skin_stream(firmata, skins, vertical_only=True, on_missing="report") as stream:
             cmd = Commander(stream, skins)

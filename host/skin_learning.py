@@ -30,7 +30,7 @@ import numpy as np
 from host.capsensor import CapStream, Frame
 from host.errors import ExperimentError
 from host.firmata import Firmata
-from host.skin import Skin, second_moment_m4, vent_all
+from host.skin import Skin, second_moment_m4, venting
 from host.skin_calibration import SkinCalibration, skin_stream
 from host.skin_estimation import EstimationError, Estimator, State
 
@@ -188,7 +188,7 @@ def learn(firmata: Firmata, skins: Sequence[Skin], *, pressures_psi: Sequence[fl
         if s.calibration is None:
             raise ValueError(f"skin {s.number} has no calibration")
     results: list[LearningResult] = []
-    try:
+    with venting(skins, "learning"):
         for s in skins:
             s.ensure_present()
             s.setup_regulators()
@@ -219,8 +219,6 @@ def learn(firmata: Firmata, skins: Sequence[Skin], *, pressures_psi: Sequence[fl
                     cmd.set_psi(addr, 0.0)
                     stream.frames_for(vent_s)
                 results.append(summarize(s.number, cal.radius_m, points))
-    finally:
-        vent_all(skins)
     return results
 
 

@@ -86,3 +86,56 @@ def test_a_port_that_vanishes_mid_log_keeps_the_rows_logged(tmp_path):
     for r in rows[1:]:
         t, a, c, k = r.split(",")
         assert a == "38" and 0 <= int(c) < 1024 and float(t) < 30.0
+
+
+def _vanishing(rig: str, duration_s: str, speed: str, *args) -> subprocess.CompletedProcess:
+    """`softloop ARGS` against `rig` served on a pty by an emulator that stops for good after
+    `duration_s` virtual seconds."""
+    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim.emu_cli", rig, "--pty", "--speed", speed,
+                            "--duration", duration_s], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        pty = emu.stdout.readline().strip()
+        assert pty.startswith("/dev/pts/"), pty
+        return subprocess.run([sys.executable, "-m", "host.cli", "--port", pty, "--timeout", "20", *args], cwd=ROOT,
+                              capture_output=True, text=True, timeout=180)
+    finally:
+        emu.communicate(timeout=60)
+
+
+def test_a_port_that_vanishes_under_the_beam_pid_says_the_coils_may_be_on(tmp_path):
+    """The seed's Uno has its own 12 V supply (sect. 4.5.2): with the USB cable gone it keeps driving
+    its last PWM, so the error says the drivers could not be switched off; the rows are kept."""
+    from host.beam_calibration import calibrate
+    from host.firmata import Firmata
+    cal_path, csv_path = tmp_path / "cal.json", tmp_path / "pid.csv"
+    with Firmata.open("softloop://sma-prismatic") as board:
+        calibrate(board, repetitions=1).save(cal_path)
+    run = _vanishing("sma-prismatic", "10", "10", "beam", "pid", "--calibration", str(cal_path), "--step", "30",
+                     "--duration", "60", "--csv", str(csv_path))
+    last = run.stderr.splitlines()[-1]
+    assert run.returncode == 1 and "Traceback" not in run.stderr, run.stderr
+    assert last.startswith("softloop: error: port ") and "vanished" in last, last
+    assert last.endswith("could not reach the SMA drivers to switch them off, control stopped"), last
+    rows = csv_path.read_text().splitlines()
+    assert rows[0].startswith("time_s,") and len(rows) > 20          # 10 Hz until the port went
+
+
+def test_a_port_that_vanishes_under_skin_tracking_says_the_vent_is_not_confirmed(tmp_path):
+    """With the regulators on their own supply a lost USB link leaves them at their set points: the
+    error says which vents were not confirmed; the rows are kept."""
+    from host.skin import lab_layouts
+    from host.skin_calibration import calibrate
+    from host.firmata import Firmata
+    cal_path, csv_path = tmp_path / "skin.json", tmp_path / "track.csv"
+    with Firmata.open("softloop://skin-1seg", timeout_s=10) as board:
+        calibrate(board, lab_layouts(1), sensor_repeats=1, sensor_lengths_mm=[95.0, 105.0, 115.0],
+                  actuator_lengths_mm=[110.0, 100.0, 90.0, 80.0]).save(cal_path)
+    run = _vanishing("skin-1seg", "12", "4", "skin", "track", "--calibration", str(cal_path), "--kb", "60",
+                     "--duration", "60", "--csv", str(csv_path))
+    last = run.stderr.splitlines()[-1]
+    assert run.returncode == 1 and "Traceback" not in run.stderr, run.stderr
+    assert last.startswith("softloop: error: port ") and "vanished" in last, last
+    assert "vent not confirmed for actuator 1 of skin 1" in last and last.endswith("control stopped"), last
+    rows = csv_path.read_text().splitlines()
+    assert rows[0].startswith("time_s,") and len(rows) > 20
