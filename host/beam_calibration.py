@@ -30,7 +30,6 @@ commands read it with ``--calibration FILE``).
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from dataclasses import dataclass, field
@@ -39,7 +38,7 @@ from typing import Any, Callable, Iterable, Protocol, Sequence, TextIO
 
 import numpy as np
 
-from host.jsonfile import read_json
+from host.jsonfile import read_json, write_json
 from host.ads1115 import ADDRESSES as ADS1115_ADDRESSES
 from host.beam import (ADS1115_ADDRESS, ANGLE_LIMIT_DEG, FULL_SCALE_DEG, GAUGE_INPUTS,
                        BeamSensor, SMADrivers, check_angle, instruments_of)
@@ -196,10 +195,7 @@ class Calibration:
                 "mean_residual_by_angle_deg": {f"{a:g}": m for a, m in self.residual_by_angle().items()}}
 
     def save(self, path: str | Path) -> None:
-        try:
-            Path(path).write_text(json.dumps(self.as_dict(), indent=2) + "\n", encoding="utf-8")
-        except OSError as exc:
-            raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from None
+        write_json(path, self.as_dict())
 
     @classmethod
     def from_dict(cls, doc: Any, source: str = "calibration") -> "Calibration":
@@ -316,8 +312,8 @@ class Positioner(Protocol):
     def move_to(self, angle_deg: float) -> float | None:
         """Put the beam at `angle_deg`; returns the scale's reading when there is one."""
 
-    def release(self) -> None:
-        """Let go of the beam."""
+    def release(self, read: int, of: int) -> None:
+        """Let go of the beam, `read` of the `of` points read (fewer when the calibration failed)."""
 
 
 class JigPositioner:
@@ -330,7 +326,7 @@ class JigPositioner:
         self.jig.hold_deg(angle_deg)
         return float(self.scale.read_deg()) if self.scale is not None else None
 
-    def release(self) -> None:
+    def release(self, read: int = 0, of: int = 0) -> None:
         self.jig.release()
 
 
@@ -349,8 +345,9 @@ class OperatorPositioner:
                                   f"{angle_deg:+g}°")
         return None
 
-    def release(self) -> None:
-        self.prompt_to.write("calibration readings done: release the beam\n")
+    def release(self, read: int, of: int) -> None:
+        done = "calibration readings done" if read == of else f"calibration stopped after {read} of {of} points"
+        self.prompt_to.write(f"{done}: release the beam\n")
         self.prompt_to.flush()
 
 
@@ -410,7 +407,7 @@ def calibrate(firmata: Firmata, positioner: Positioner | None = None, *,
                 on_point(points[-1])
     finally:
         try:
-            positioner.release()
+            positioner.release(len(points), len(order))
         finally:
             drivers.safe_off()
     meta = {"inputs": sensor.inputs, "channels": {"v1": sensor.channels[0].name, "v2": sensor.channels[1].name},

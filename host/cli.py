@@ -208,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--trials", type=positive_int, default=1, metavar="N", help="trials per set point")
         q.add_argument("--interval-ms", type=interval_arg, default=DEFAULT_INTERVAL_MS, metavar="MS",
                        help=f"sampling interval (default {DEFAULT_INTERVAL_MS} ms)")
+        q.add_argument("--csv", metavar="FILE|-", help="write one row per trial as it ends (setpoint_kpa, trial, "
+                       "setpoint_counts, atmosphere_kpa, settling_time_s, overshoot_pct, steady_state_error_kpa); "
+                       "- for stdout")
 
     q = leaf(rsub, "step-test", "Table D.2: settling time, overshoot, steady-state error")
     q.add_argument("address", type=address_arg, metavar="ADDRESS")
@@ -570,10 +573,15 @@ def _print_step_table(res: protocols.StepTestResult, port: str, out: TextIO) -> 
 def _run_step_test(args, out: TextIO, port: str, address: int) -> int:
     _validate_setpoints(args.setpoints)
     check_interval(args.interval_ms, 1)
-    with Firmata.open(port, timeout_s=args.timeout) as board:
-        res = protocols.step_test(board, address, args.setpoints, duration_s=args.duration,
-                                  trials=args.trials, interval_ms=args.interval_ms, progress=_progress())
+    if args.json and args.csv == "-":
+        raise UsageError("--json and --csv - both want stdout; give --csv a file name")
+    with _csv_rows(args.csv, out, protocols.StepTrial.CSV_HEADER) as on_row, \
+            Firmata.open(port, timeout_s=args.timeout) as board:
+        res = protocols.step_test(board, address, args.setpoints, duration_s=args.duration, trials=args.trials,
+                                  interval_ms=args.interval_ms, progress=_progress(), on_row=on_row)
         name = board.name
+    if args.csv == "-":
+        return 0
     if args.json:
         _dump_json({"port": name, **res.as_dict()}, out)
     else:

@@ -129,6 +129,17 @@ class StepTrial:
     def as_dict(self) -> dict:
         return {"atmosphere_kpa": self.atmosphere_kpa, **self.metrics.as_dict()}
 
+    CSV_HEADER = ("setpoint_kpa", "trial", "setpoint_counts", "atmosphere_kpa", "settling_time_s",
+                  "overshoot_pct", "steady_state_error_kpa")
+
+    def csv_row(self, trial: int) -> tuple:
+        """This trial's row (`trial` counts from 1; an unsettled trial's figures are empty)."""
+        m = self.metrics
+        def f(x: float, d: int) -> str:
+            return "" if math.isnan(x) else f"{x:.{d}f}"
+        return (f"{self.setpoint_kpa:g}", trial, self.setpoint_counts, f"{self.atmosphere_kpa:.2f}",
+                f(m.settling_time_s, 3), f(m.overshoot_pct, 2), f(m.steady_state_error, 3))
+
 
 @dataclass
 class StepResult:
@@ -193,8 +204,10 @@ def step_trial(reg: Regulator, stream: PressureStream, setpoint_kpa: float, dura
 
 def step_test(firmata: Firmata, address: int, setpoints: Sequence[float] = PAPER_SETPOINTS_KPA, *,
               duration_s: float = 30.0, trials: int = 1, interval_ms: int = DEFAULT_INTERVAL_MS,
-              half_band: int = PAPER_HALF_BAND, progress: Progress = _quiet) -> StepTestResult:
-    """Table D.2 on the regulator at `address`."""
+              half_band: int = PAPER_HALF_BAND, progress: Progress = _quiet,
+              on_row: Callable[[tuple], None] | None = None) -> StepTestResult:
+    """Table D.2 on the regulator at `address`; `on_row` gets each trial's CSV row
+    (``StepTrial.csv_row``) as it ends, so a run that stops keeps the trials it finished."""
     if not (duration_s > 0 and math.isfinite(duration_s)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
     if not (isinstance(trials, int) and trials >= 1):
@@ -215,6 +228,8 @@ def step_test(firmata: Firmata, address: int, setpoints: Sequence[float] = PAPER
                 for k in range(trials):
                     progress(f"set point {sp:g} kPa, trial {k + 1}/{trials}")
                     done.append(step_trial(reg, stream, sp, duration_s, half_band=half_band))
+                    if on_row is not None:
+                        on_row(done[-1].csv_row(k + 1))
                 out.results.append(StepResult(sp, done[0].setpoint_counts, done,
                                               metrics.summarize([d.metrics for d in done])))
         finally:

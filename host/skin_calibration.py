@@ -41,7 +41,6 @@ On a real bench an operator is asked on stderr and answers on stdin (as ``host/b
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from dataclasses import dataclass, field, replace
@@ -50,7 +49,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence, TextIO
 
 import numpy as np
 
-from host.jsonfile import read_json
+from host.jsonfile import read_json, write_json
 from host.capsensor import SATURATED, CapSensor, CapStream, interleave
 from host.errors import ExperimentError
 from host.firmata import Firmata
@@ -315,10 +314,7 @@ class Calibration:
                 **self.meta, "skins": [s.as_dict() for s in self.skins]}
 
     def save(self, path: str | Path) -> None:
-        try:
-            Path(path).write_text(json.dumps(_finite(self.as_dict()), indent=2) + "\n", encoding="utf-8")
-        except OSError as exc:
-            raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from None
+        write_json(path, _finite(self.as_dict()))
 
     @classmethod
     def from_dict(cls, doc: Any, source: str = "calibration") -> "Calibration":

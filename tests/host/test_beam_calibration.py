@@ -296,6 +296,7 @@ def test_operator_who_leaves(bench):
     with pytest.raises(ExperimentError, match="input ended before the beam was set to"):
         calibrate(bench.board, OperatorPositioner(Operator(bench.jig, prompts, stop_after=3), prompts),
                   repetitions=1)
+    assert prompts.getvalue().splitlines()[-1] == "calibration stopped after 3 of 9 points: release the beam"
     bench.board.sync()
     assert bench.pin_value(5) == bench.pin_value(6) == 0 and bench.link.energy_j == energy
     assert bench.sketch.queryIndex == -1                          # no stream left running

@@ -181,6 +181,21 @@ def test_table_d2(capsys):
 
 
 @needs_bench
+def test_step_test_csv_has_a_row_per_trial_as_the_json_has(capsys, tmp_path):
+    path = tmp_path / "d2.csv"
+    doc = run_json(capsys, "--port", BENCH, "regulator", "step-test", "38", "--setpoints", "34,103",
+                   "--duration", "2", "--trials", "2", "--csv", str(path))
+    rows = list(csv.DictReader(path.open()))
+    assert [(r["setpoint_kpa"], r["trial"]) for r in rows] == [("34", "1"), ("34", "2"), ("103", "1"), ("103", "2")]
+    trials = [(sp, t) for sp in doc["setpoints"] for t in sp["trials"]]
+    for r, (sp, t) in zip(rows, trials):
+        assert int(r["setpoint_counts"]) == sp["setpoint_counts"]
+        assert float(r["settling_time_s"]) == pytest.approx(t["settling_time_s"], abs=5e-4)
+        assert float(r["overshoot_pct"]) == pytest.approx(t["overshoot_pct"], abs=5e-3)
+        assert float(r["steady_state_error_kpa"]) == pytest.approx(t["steady_state_error"], abs=5e-4)
+
+
+@needs_bench
 @pytest.mark.slow
 def test_fig_d6_profile(capsys, tmp_path):
     trace = tmp_path / "profile.csv"

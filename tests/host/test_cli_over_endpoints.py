@@ -139,3 +139,16 @@ def test_a_port_that_vanishes_under_skin_tracking_says_the_vent_is_not_confirmed
     assert "vent not confirmed for actuator 1 of skin 1" in last and last.endswith("control stopped"), last
     rows = csv_path.read_text().splitlines()
     assert rows[0].startswith("time_s,") and len(rows) > 20
+
+
+def test_a_port_that_vanishes_mid_step_test_keeps_the_trials_finished(tmp_path):
+    """Table D.2's trials go to --csv as each ends: the emulator stops for good 20 virtual seconds in
+    (3 s of boot, then 4 s trials), and the trials finished until then are in the file."""
+    csv_path = tmp_path / "d2.csv"
+    run = _vanishing("regulator-bench", "20", "10", "regulator", "step-test", "38", "--setpoints", "34,69,103",
+                     "--duration", "4", "--trials", "2", "--csv", str(csv_path))
+    assert run.returncode == 1 and run.stderr.count("\n") == 1 and "vanished" in run.stderr, run.stderr
+    rows = csv_path.read_text().splitlines()
+    assert rows[0] == "setpoint_kpa,trial,setpoint_counts,atmosphere_kpa,settling_time_s,overshoot_pct," \
+                      "steady_state_error_kpa"
+    assert [r.split(",")[:2] for r in rows[1:3]] == [["34", "1"], ["34", "2"]] and 3 <= len(rows) < 7
