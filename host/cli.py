@@ -1182,6 +1182,7 @@ def _add_skin_commands(sub, leaf) -> None:
     q.add_argument("--settle", type=seconds, default=3.0, metavar="S", help="seconds per condition before "
                    "averaging (default 3)")
     q.add_argument("--average", type=seconds, default=1.0, metavar="S", help="seconds averaged (default 1)")
+    q.add_argument("--csv", metavar="FILE|-", help="write each of the 12 estimates per skin as it is made")
     q.set_defaults(func=cmd_skin_learn)
 
     q = leaf(ssub, "estimate", "hold pressures and estimate the state (eqs. 6.1, 6.2, 7.1); Table 7.1")
@@ -1264,17 +1265,21 @@ def cmd_skin_calibrate(args, out: TextIO) -> int:
 
 def cmd_skin_learn(args, out: TextIO) -> int:
     from host.skin_calibration import load_calibration
-    from host.skin_learning import learn
+    from host.skin_learning import LearningPoint, learn
     _check_writable(args.out)
+    if args.json and args.csv == "-":
+        raise UsageError("skin learn: --json and --csv - both want stdout; give --csv a file name")
     cal = load_calibration(args.calibration)
-    with _open_board(args) as board:
+    with _csv_rows(args.csv, out, LearningPoint.CSV_HEADER) as on_row, _open_board(args) as board:
         results = learn(board, _skins_from(board, cal), settle_s=args.settle, average_s=args.average,
-                        progress=_progress())
+                        progress=_progress(), on_row=on_row)
         port = board.name
     for r in results:
         cal = cal.with_skin(_with_kb(cal.skin(r.skin), r))
     if args.out:
         cal.save(args.out)
+    if args.csv == "-":
+        return 0
     if args.json:
         _dump_json({"port": port, "file": args.out, "skins": [r.as_dict() for r in results]}, out)
         return 0

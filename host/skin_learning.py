@@ -96,6 +96,16 @@ class LearningPoint:
         d["kb_kn_mm2"] = n_m2_to_kn_mm2(self.kb_n_m2)
         return d
 
+    CSV_HEADER = ("skin", "actuator", "setpoint_psi", "pressure_psi", "length_mm", "length_from", "force_n",
+                  "kx_per_m", "ky_per_m", "kappa_per_m", "kb_kn_mm2")
+
+    def csv_row(self, skin: int) -> tuple:
+        def f(x: float, d: int) -> str:
+            return "" if not math.isfinite(x) else f"{x:.{d}f}"
+        return (skin, self.actuator, f"{self.setpoint_psi:g}", f(self.pressure_psi, 3), f(self.length_m * 1e3, 3),
+                self.length_from, f(self.force_n, 4), f(self.kx, 4), f(self.ky, 4), f(self.kappa, 4),
+                f(n_m2_to_kn_mm2(self.kb_n_m2), 2))
+
 
 @dataclass(frozen=True)
 class LearningResult:
@@ -181,9 +191,11 @@ def frame_lengths(frame: Frame, skin: Skin, cal: SkinCalibration) -> list[float 
 
 def learn(firmata: Firmata, skins: Sequence[Skin], *, pressures_psi: Sequence[float] = LEARNING_PRESSURES_PSI,
           settle_s: float = 3.0, average_s: float = 1.0, vent_s: float = 3.0,
-          progress: Callable[[str], None] = lambda s: None) -> list[LearningResult]:
+          progress: Callable[[str], None] = lambda s: None,
+          on_row: Callable[[tuple], None] | None = None) -> list[LearningResult]:
     """7.4.2's learning sequence on each skin in turn (bottom first); the actuators are vented at the
-    end however it ends. The skins must carry calibrations."""
+    end however it ends. The skins must carry calibrations. `on_row` gets each estimate's CSV row
+    (``LearningPoint.csv_row``) as it is made, so a run that stops keeps them."""
     for s in skins:
         if s.calibration is None:
             raise ValueError(f"skin {s.number} has no calibration")
@@ -216,6 +228,8 @@ def learn(firmata: Firmata, skins: Sequence[Skin], *, pressures_psi: Sequence[fl
                             lengths.append(ls[i - 1])
                             pressures.append(fr.pressures_psi.get(addr))
                         points.append(point_from_states(i, p, pressures, states, lengths, cal))
+                        if on_row is not None:
+                            on_row(points[-1].csv_row(s.number))
                     cmd.set_psi(addr, 0.0)
                     stream.frames_for(vent_s)
                 results.append(summarize(s.number, cal.radius_m, points))

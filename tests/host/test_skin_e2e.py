@@ -8,6 +8,7 @@ the suite quick; the CLI test runs the same commands a lab would type.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 
@@ -386,8 +387,22 @@ def test_cli_calibrate_learn_track(tmp_path, capsys):
     url = f"{URL}?material=smoothsil935"
     assert main(["--port", url, "skin", "calibrate", "--repeats", "1", "--sensor-step", "12.5",
                  "--actuator-step", "10", "--out", str(cal)]) == 0
-    assert main(["--port", url, "skin", "learn", "--calibration", str(cal), "--out", str(cal)]) == 0
+    learned = tmp_path / "learn.csv"
+    assert main(["--port", url, "skin", "learn", "--calibration", str(cal), "--out", str(cal),
+                 "--csv", str(learned)]) == 0
     capsys.readouterr()
+    rows = list(csv.DictReader(learned.open()))
+    assert [(r["actuator"], r["setpoint_psi"]) for r in rows] == [(str(i), p) for i in "1234" for p in ("15", "18.5", "22")]
+    kb = json.loads(cal.read_text())["skins"][0]["kb_n_m2"] * 1e3
+    assert sum(float(r["kb_kn_mm2"]) for r in rows) / 12 == pytest.approx(kb, abs=0.01)
+    # a board whose wires come off mid-learning: the learning stops with one line, the actuators
+    # vented, and the estimates made until then are kept
+    cut = tmp_path / "cut.csv"
+    assert main(["--port", f"{url}&skin1.v1.disconnect_s=30", "skin", "learn", "--calibration", str(cal),
+                 "--csv", str(cut)]) == 1
+    error = capsys.readouterr().err.splitlines()[-1]
+    assert error.startswith("softloop: error: ") and error.endswith("actuators vented, learning stopped"), error
+    assert 2 <= len(list(csv.DictReader(cut.open()))) < 12
     assert main(["--port", url, "--json", "skin", "track", "--calibration", str(cal), "--trajectory", "step",
                  "--controller", "combined", "--duration", "5", "--plot", str(tmp_path / "t.png"),
                  "--csv", str(tmp_path / "t.csv")]) == 0
