@@ -326,7 +326,7 @@ class JigPositioner:
         self.jig.hold_deg(angle_deg)
         return float(self.scale.read_deg()) if self.scale is not None else None
 
-    def release(self, read: int = 0, of: int = 0) -> None:
+    def release(self, read: int, of: int) -> None:
         self.jig.release()
 
 

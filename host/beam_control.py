@@ -41,6 +41,7 @@ from host.beam import (PWM_MAX, SAFE_MAX_PWM, BeamSensor, ClippedReading, SMADri
                        parse_coil)
 from host.beam_calibration import Calibration
 from host.beam_references import Program, ReferenceSignal, single
+from host.csvcell import cell
 from host.errors import FirmataError, HostError, NoDevice, PortError
 from host.firmata import Firmata
 
@@ -181,10 +182,8 @@ class Trace:
         return out
 
     def csv_row(self, i: int) -> tuple:
-        def f(x, d):
-            return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
-        return (f"{self.t_s[i]:.3f}", self.phase[i], f(self.reference_deg[i], 3), f(self.angle_deg[i], 3),
-                f"{self.v1[i]:.6f}", f"{self.v2[i]:.6f}", f(self.u[i], 3), self.pwm_a[i], self.pwm_b[i])
+        return (f"{self.t_s[i]:.3f}", self.phase[i], cell(self.reference_deg[i], 3), cell(self.angle_deg[i], 3),
+                f"{self.v1[i]:.6f}", f"{self.v2[i]:.6f}", cell(self.u[i], 3), self.pwm_a[i], self.pwm_b[i])
 
 
     def power_summary(self) -> dict[str, float]:

@@ -22,6 +22,7 @@ from typing import Any, Callable, Iterator, Sequence, TextIO
 from host import protocols
 from host.errors import HostError, OutputError
 from host.firmata import DEFAULT_REPLY_TIMEOUT_S, MAX_I2C_QUERIES, PIN_MODES, Firmata
+from host.jsonfile import check_writable_whole
 from host.regulator import (DEFAULT_INTERVAL_MS, MAX_HALF_BAND, PressureStream, Regulator,
                             check_interval, describe_address, half_band_counts)
 from host.units import ASDX_030PD, kpa_to_psi, to_kpa
@@ -208,9 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--trials", type=positive_int, default=1, metavar="N", help="trials per set point")
         q.add_argument("--interval-ms", type=interval_arg, default=DEFAULT_INTERVAL_MS, metavar="MS",
                        help=f"sampling interval (default {DEFAULT_INTERVAL_MS} ms)")
-        q.add_argument("--csv", metavar="FILE|-", help="write one row per trial as it ends (setpoint_kpa, trial, "
-                       "setpoint_counts, atmosphere_kpa, settling_time_s, overshoot_pct, steady_state_error_kpa); "
-                       "- for stdout")
+        q.add_argument("--csv", metavar="FILE|-", help="write one row per trial as it ends "
+                       f"({', '.join(protocols.StepTrial.CSV_HEADER)}); - for stdout")
 
     q = leaf(rsub, "step-test", "Table D.2: settling time, overshoot, steady-state error")
     q.add_argument("address", type=address_arg, metavar="ADDRESS")
@@ -573,15 +573,12 @@ def _print_step_table(res: protocols.StepTestResult, port: str, out: TextIO) -> 
 def _run_step_test(args, out: TextIO, port: str, address: int) -> int:
     _validate_setpoints(args.setpoints)
     check_interval(args.interval_ms, 1)
-    if args.json and args.csv == "-":
-        raise UsageError("--json and --csv - both want stdout; give --csv a file name")
-    with _csv_rows(args.csv, out, protocols.StepTrial.CSV_HEADER) as on_row, \
-            Firmata.open(port, timeout_s=args.timeout) as board:
-        res = protocols.step_test(board, address, args.setpoints, duration_s=args.duration, trials=args.trials,
-                                  interval_ms=args.interval_ms, progress=_progress(), on_row=on_row)
-        name = board.name
-    if args.csv == "-":
+    got = _run_protocol(args, out, protocols.StepTrial.CSV_HEADER, lambda board, on_row: protocols.step_test(
+        board, address, args.setpoints, duration_s=args.duration, trials=args.trials, interval_ms=args.interval_ms,
+        progress=_progress(), on_row=on_row), port=port)
+    if got is None:
         return 0
+    res, name = got
     if args.json:
         _dump_json({"port": name, **res.as_dict()}, out)
     else:
@@ -604,14 +601,14 @@ def _write_csv(rows, fh: TextIO | _ResultFile) -> None:
         w.writerow(row)
 
 
-def _run_protocol(args, out: TextIO, header: Sequence[str], run):
-    """Open the board and run `run(board, on_row)`, its CSV rows written where `--csv` says as they
-    come. Returns (result, port name), or None when the CSV went to stdout and nothing else is to be
-    printed."""
+def _run_protocol(args, out: TextIO, header: Sequence[str], run, port: str | None = None):
+    """Open the board (`port`, else the one the options name) and run `run(board, on_row)`, its CSV
+    rows written where `--csv` says as they come. Returns (result, port name), or None when the CSV
+    went to stdout and nothing else is to be printed."""
     if args.json and args.csv == "-":
         raise UsageError("--json and --csv - both want stdout; give --csv a file name")
     with _csv_rows(args.csv, out, header) as on_row:
-        with _open_board(args) as board:
+        with (_open_board(args) if port is None else Firmata.open(port, timeout_s=args.timeout)) as board:
             res = run(board, on_row)
             port = board.name
     return None if args.csv == "-" else (res, port)
@@ -775,6 +772,12 @@ def nonnegative_seconds(text: str) -> float:
     return _at_most_a_week(nonnegative_float(text), text)
 
 
+def _check_out(path: str | None) -> None:
+    """Refuse an `--out` calibration file that could not be written whole, before a run (exit 2)."""
+    if path is not None:
+        check_writable_whole(path)
+
+
 def _check_writable(path: str | None) -> None:
     """Refuse an output file whose directory does not exist, before an experiment runs (exit 2)."""
     if path is None or path == "-":
@@ -917,7 +920,7 @@ def _check_beam_outputs(args) -> None:
 def cmd_beam_calibrate(args, out: TextIO) -> int:
     from host.beam_calibration import Calibration, calibrate
     from host.beam_plot import plot_calibration
-    _check_writable(args.out)
+    _check_out(args.out)
     _check_beam_outputs(args)
     # a file gets each point as it is read (a calibration that fails keeps them), then the whole
     # table with eq. 4.1's fit once it is made
@@ -1182,7 +1185,8 @@ def _add_skin_commands(sub, leaf) -> None:
     q.add_argument("--settle", type=seconds, default=3.0, metavar="S", help="seconds per condition before "
                    "averaging (default 3)")
     q.add_argument("--average", type=seconds, default=1.0, metavar="S", help="seconds averaged (default 1)")
-    q.add_argument("--csv", metavar="FILE|-", help="write each of the 12 estimates per skin as it is made")
+    q.add_argument("--csv", metavar="FILE|-", help="write each of the 12 estimates per skin as it is made "
+                   "(- for stdout)")
     q.set_defaults(func=cmd_skin_learn)
 
     q = leaf(ssub, "estimate", "hold pressures and estimate the state (eqs. 6.1, 6.2, 7.1); Table 7.1")
@@ -1230,7 +1234,7 @@ def _skins_from(board, cal):
 def cmd_skin_calibrate(args, out: TextIO) -> int:
     import numpy as np
     from host.skin_calibration import calibrate
-    _check_writable(args.out)
+    _check_out(args.out)
     if args.sensor_step > 25 or args.actuator_step > 40:
         raise ValueError("sweep steps must be smaller than the sweeps (95-120 mm, 110-70 mm)")
     sensor_lengths = [float(v) for v in np.arange(95.0, 120.0 + 1e-9, args.sensor_step)]
@@ -1266,9 +1270,10 @@ def cmd_skin_calibrate(args, out: TextIO) -> int:
 def cmd_skin_learn(args, out: TextIO) -> int:
     from host.skin_calibration import load_calibration
     from host.skin_learning import LearningPoint, learn
-    _check_writable(args.out)
+    _check_out(args.out)
+    _check_writable(args.csv)
     if args.json and args.csv == "-":
-        raise UsageError("skin learn: --json and --csv - both want stdout; give --csv a file name")
+        raise UsageError("--json and --csv - both want stdout; give --csv a file name")
     cal = load_calibration(args.calibration)
     with _csv_rows(args.csv, out, LearningPoint.CSV_HEADER) as on_row, _open_board(args) as board:
         results = learn(board, _skins_from(board, cal), settle_s=args.settle, average_s=args.average,

@@ -31,6 +31,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from host import metrics
+from host.csvcell import cell
 from host.errors import ExperimentError
 from host.firmata import Firmata
 from host.regulator import (DEFAULT_INTERVAL_MS, PAPER_HALF_BAND, Mode, PressureStream, Regulator,
@@ -133,12 +134,13 @@ class StepTrial:
                   "overshoot_pct", "steady_state_error_kpa")
 
     def csv_row(self, trial: int) -> tuple:
-        """This trial's row (`trial` counts from 1; an unsettled trial's figures are empty)."""
+        """This trial's row (`trial` counts from 1; an unsettled trial's figures are empty: its
+        overshoot, a peak before settling, is not defined either)."""
         m = self.metrics
-        def f(x: float, d: int) -> str:
-            return "" if math.isnan(x) else f"{x:.{d}f}"
+        settled = m.settled
         return (f"{self.setpoint_kpa:g}", trial, self.setpoint_counts, f"{self.atmosphere_kpa:.2f}",
-                f(m.settling_time_s, 3), f(m.overshoot_pct, 2), f(m.steady_state_error, 3))
+                cell(m.settling_time_s, 3), cell(m.overshoot_pct if settled else None, 2),
+                cell(m.steady_state_error if settled else None, 3))
 
 
 @dataclass

@@ -51,7 +51,7 @@ import numpy as np
 
 from host.jsonfile import read_json, write_json
 from host.capsensor import SATURATED, CapSensor, CapStream, interleave
-from host.errors import ExperimentError
+from host.errors import ExperimentError, HostError
 from host.firmata import Firmata
 from host.regulator import PressureStream, Regulator
 from host.skin import LAB_LAYOUTS, Skin, SkinLayout, instruments_of, second_moment_m4, venting
@@ -393,13 +393,14 @@ class TensileFixture:
             self.operator.ask(f"stretch {sensor.name} (board {sensor.address}) to a gauge length of "
                               f"{length_m * 1e3:.1f} mm and press Enter")
 
-    def release(self, sensor: CapSensor | None = None) -> None:
+    def release(self, sensor: CapSensor | None = None, done: bool = True) -> None:
+        """Let the sensor go; `done`: its sweeps were completed (an operator is told either way)."""
         if self.fixture is not None:
             rel = getattr(self.fixture, "release", None)
             if rel is not None:
                 rel()
         elif self.operator is not None and sensor is not None:
-            self.operator.prompt_to.write(f"{sensor.name}: done, release it\n")
+            self.operator.prompt_to.write(f"{sensor.name}: {'done' if done else 'stopped'}, release it\n")
 
 
 class ActuatorFixture:
@@ -476,14 +477,16 @@ def calibrate_sensor(firmata: Firmata, sensor: CapSensor, fixture: TensileFixtur
     sums: dict[float, list[int]] = {float(l): [] for l in lengths_mm}
     sensor.ensure_present()
     progress(f"{sensor.name}: {repeats} sweeps of {len(lengths_mm)} lengths")
+    swept = False
     try:
         with CapStream(firmata, [sensor], metronome=metronome, frame_ms=10, slot_ms=10) as stream:
             for rep in range(repeats):
                 for l_mm in lengths_mm:
                     fixture.hold(sensor, l_mm * 1e-3)
                     sums[float(l_mm)] += _reading(stream, sensor, discard, readings, f"{l_mm:g} mm")
+        swept = True
     finally:
-        fixture.release(sensor)
+        fixture.release(sensor, swept)
         sensor.reset()
     ls = sorted(sums)
     fit = fit_sensor([l * 1e-3 for l in ls], [float(np.mean(sums[l])) for l in ls],
@@ -555,8 +558,11 @@ def characterize_actuator(firmata: Firmata, reg: Regulator, name: str, fixture: 
     finally:
         try:
             reg.set_setpoint(0.0, "psi")
-            if swept:   # vented before it goes back on the skin (full, it would yank the segment)
+            try:        # vented before it goes back on the skin (full, it would yank the segment)
                 _settle_pressure(firmata, reg, 0.0)
+            except HostError:
+                if swept:
+                    raise   # (after a failed sweep the error in flight is the one to report)
         finally:
             fixture.release()
     return fit_actuator(ps, ls, fs, address=reg.address, name=name)

@@ -55,6 +55,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from host import metrics
+from host.csvcell import cell
 from host.firmata import Firmata
 from host.skin import MAX_PSI, MIN_PSI, REGULATOR_MAX_PSI, ControlStopped, Skin, instruments_of, venting
 from host.skin_calibration import ActuatorFit, SkinCalibration, skin_stream
@@ -285,13 +286,11 @@ class TrackResult:
 
     def csv_row(self, k: int) -> tuple:
         """Frame k of every segment."""
-        def f(x, d=4):
-            return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
         row = [f"{self.segments[0].t_s[k]:.3f}"]
         for s in self.segments:
-            row += [f(s.kxd[k]), f(s.kyd[k]), f(s.kx[k]), f(s.ky[k]), *(f(p, 3) for p in s.p[k]),
-                    "".join(str(i + 1) for i, v in enumerate(s.saturated[k]) if v), s.sensors[k],
-                    f(s.kx_true[k]), f(s.ky_true[k])]
+            row += [cell(s.kxd[k], 4), cell(s.kyd[k], 4), cell(s.kx[k], 4), cell(s.ky[k], 4),
+                    *(cell(p, 3) for p in s.p[k]), "".join(str(i + 1) for i, v in enumerate(s.saturated[k]) if v),
+                    s.sensors[k], cell(s.kx_true[k], 4), cell(s.ky_true[k], 4)]
         return tuple(row)
 
     def report(self, band: float | None = None) -> list[dict[str, Any]]:

@@ -28,6 +28,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from host.capsensor import CapStream, Frame
+from host.csvcell import cell
 from host.errors import ExperimentError
 from host.firmata import Firmata
 from host.skin import Skin, second_moment_m4, venting
@@ -100,11 +101,9 @@ class LearningPoint:
                   "kx_per_m", "ky_per_m", "kappa_per_m", "kb_kn_mm2")
 
     def csv_row(self, skin: int) -> tuple:
-        def f(x: float, d: int) -> str:
-            return "" if not math.isfinite(x) else f"{x:.{d}f}"
-        return (skin, self.actuator, f"{self.setpoint_psi:g}", f(self.pressure_psi, 3), f(self.length_m * 1e3, 3),
-                self.length_from, f(self.force_n, 4), f(self.kx, 4), f(self.ky, 4), f(self.kappa, 4),
-                f(n_m2_to_kn_mm2(self.kb_n_m2), 2))
+        return (skin, self.actuator, f"{self.setpoint_psi:g}", cell(self.pressure_psi, 3),
+                cell(self.length_m * 1e3, 3), self.length_from, cell(self.force_n, 4), cell(self.kx, 4),
+                cell(self.ky, 4), cell(self.kappa, 4), cell(n_m2_to_kn_mm2(self.kb_n_m2), 2))
 
 
 @dataclass(frozen=True)

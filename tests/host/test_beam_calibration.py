@@ -308,7 +308,7 @@ def test_positioner_is_the_jig_when_the_port_has_one(bench):
     reading = pos.move_to(-30)
     assert bench.jig.holding and bench.scale.true_deg() == pytest.approx(-30.0)
     assert nearest_step(reading) == -30 and reading == pytest.approx(round(reading))   # 1° divisions
-    pos.release()
+    pos.release(1, 1)
     assert not bench.jig.holding
     with Firmata.open("softloop://regulator-bench") as other:          # a bench without a jig
         assert isinstance(positioner_for(other, answers=io.StringIO(), prompt_to=io.StringIO()),

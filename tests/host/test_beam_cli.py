@@ -58,6 +58,7 @@ def run(capsys, *argv):
     (["beam", "open-loop", "--coil", "a", "--ramp", "--band", "2"], 2, "--band goes with a step"),
     (["beam", "calibrate", "--repetitions", "0"], 2, "at least 1"),
     (["beam", "calibrate", "--out", "/no/such/dir/c.json"], 2, "cannot write /no/such/dir/c.json"),
+    (["beam", "calibrate", "--out", "/dev/null"], 2, "cannot write /dev/null: not a regular file"),
     (["beam", "tune", "--calibration", "CAL", "--jobs", "2"], 2, "one real bench: gain sets run one after the other"),
     (["beam", "tune", "--calibration", "CAL", "--seed", "3"], 2, "a seed applies to softloop:// rigs only"),
     (["beam", "tune", "--calibration", "CAL", "--signals", "a,z"], 2, "unknown reference signal 'z'"),

@@ -6,6 +6,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -65,42 +66,54 @@ def test_a_terminal_program_sees_the_firmata_banner(emulator):
     assert "S[00]t[00]a[00]n[00]d[00]a[00]r[00]d[00]F[00]i[00]r[00]m[00]a[00]t[00]a" in out.stdout
 
 
-def test_a_port_that_vanishes_mid_log_keeps_the_rows_logged(tmp_path):
-    """The emulator serving the pty stops for good 30 virtual seconds in (its `--duration`) while
-    `softloop log` streams to a CSV: one line, exit 1, and every row logged until then is in the file
-    (rows are written as they come, not at the end)."""
-    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim.emu_cli", "regulator-bench", "--pty", "--speed", "10",
-                            "--duration", "30"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    csv_path = tmp_path / "log.csv"
+def _rows(path: Path) -> int:
+    try:
+        return len(path.read_text().splitlines())
+    except FileNotFoundError:
+        return 0
+
+
+def _vanishing(rig: str, csv_path: Path, lines: int, *args) -> subprocess.CompletedProcess:
+    """`softloop ARGS --csv CSV_PATH` against `rig` served on a pty by an emulator process that is
+    killed (SIGKILL: the USB cable pulled) once the CSV has `lines` lines, whatever the machine's
+    speed; the CLI's result."""
+    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim.emu_cli", rig, "--pty", "--speed", "5"], cwd=ROOT,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    host = None
     try:
         pty = emu.stdout.readline().strip()
         assert pty.startswith("/dev/pts/"), pty
-        log = subprocess.run([sys.executable, "-m", "host.cli", "--port", pty, "--timeout", "20", "log", "38",
-                              "--duration", "600", "--csv", str(csv_path)], cwd=ROOT, capture_output=True,
-                             text=True, timeout=120)
+        host = subprocess.Popen([sys.executable, "-m", "host.cli", "--port", pty, "--timeout", "20", *args,
+                                 "--csv", str(csv_path)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+        deadline = time.monotonic() + 120
+        while _rows(csv_path) < lines and host.poll() is None:
+            assert time.monotonic() < deadline, f"{csv_path.name}: {_rows(csv_path)} lines after 120 s"
+            time.sleep(0.02)
+        assert host.poll() is None, host.communicate()       # still running when the port goes
+        emu.kill()
+        out, err = host.communicate(timeout=60)
+        return subprocess.CompletedProcess(host.args, host.returncode, out, err)
     finally:
+        for proc in (emu, host):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
         emu.communicate(timeout=60)
+
+
+def test_a_port_that_vanishes_mid_log_keeps_the_rows_logged(tmp_path):
+    """`softloop log` streams to a CSV when the emulator serving the pty dies: one line, exit 1, and
+    every row logged until then is in the file (rows are written as they come, not at the end)."""
+    csv_path = tmp_path / "log.csv"
+    log = _vanishing("regulator-bench", csv_path, 500, "log", "38", "--duration", "600")
     assert log.returncode == 1 and log.stderr.count("\n") == 1 and "vanished" in log.stderr, log.stderr
     rows = csv_path.read_text().splitlines()
-    assert rows[0] == "time_s,address,counts10,kPa" and len(rows) > 1000     # ~25 s at 10 ms
+    assert rows[0] == "time_s,address,counts10,kPa" and len(rows) >= 500
+    times = [float(r.split(",")[0]) for r in rows[1:]]
+    assert times == sorted(times) and times[-1] - times[0] == pytest.approx(0.01 * (len(times) - 1), rel=0.05)
     for r in rows[1:]:
         t, a, c, k = r.split(",")
-        assert a == "38" and 0 <= int(c) < 1024 and float(t) < 30.0
-
-
-def _vanishing(rig: str, duration_s: str, speed: str, *args) -> subprocess.CompletedProcess:
-    """`softloop ARGS` against `rig` served on a pty by an emulator that stops for good after
-    `duration_s` virtual seconds."""
-    emu = subprocess.Popen([sys.executable, "-m", "firmware_sim.emu_cli", rig, "--pty", "--speed", speed,
-                            "--duration", duration_s], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
-    try:
-        pty = emu.stdout.readline().strip()
-        assert pty.startswith("/dev/pts/"), pty
-        return subprocess.run([sys.executable, "-m", "host.cli", "--port", pty, "--timeout", "20", *args], cwd=ROOT,
-                              capture_output=True, text=True, timeout=180)
-    finally:
-        emu.communicate(timeout=60)
+        assert a == "38" and 0 <= int(c) < 1024
 
 
 def test_a_port_that_vanishes_under_the_beam_pid_says_the_coils_may_be_on(tmp_path):
@@ -111,14 +124,14 @@ def test_a_port_that_vanishes_under_the_beam_pid_says_the_coils_may_be_on(tmp_pa
     cal_path, csv_path = tmp_path / "cal.json", tmp_path / "pid.csv"
     with Firmata.open("softloop://sma-prismatic") as board:
         calibrate(board, repetitions=1).save(cal_path)
-    run = _vanishing("sma-prismatic", "10", "10", "beam", "pid", "--calibration", str(cal_path), "--step", "30",
-                     "--duration", "60", "--csv", str(csv_path))
+    run = _vanishing("sma-prismatic", csv_path, 21, "beam", "pid", "--calibration", str(cal_path), "--step", "30",
+                     "--duration", "600")
     last = run.stderr.splitlines()[-1]
     assert run.returncode == 1 and "Traceback" not in run.stderr, run.stderr
     assert last.startswith("softloop: error: port ") and "vanished" in last, last
     assert last.endswith("could not reach the SMA drivers to switch them off, control stopped"), last
     rows = csv_path.read_text().splitlines()
-    assert rows[0].startswith("time_s,") and len(rows) > 20          # 10 Hz until the port went
+    assert rows[0].startswith("time_s,") and len(rows) >= 21           # 10 Hz until the port went
 
 
 def test_a_port_that_vanishes_under_skin_tracking_says_the_vent_is_not_confirmed(tmp_path):
@@ -131,24 +144,24 @@ def test_a_port_that_vanishes_under_skin_tracking_says_the_vent_is_not_confirmed
     with Firmata.open("softloop://skin-1seg", timeout_s=10) as board:
         calibrate(board, lab_layouts(1), sensor_repeats=1, sensor_lengths_mm=[95.0, 105.0, 115.0],
                   actuator_lengths_mm=[110.0, 100.0, 90.0, 80.0]).save(cal_path)
-    run = _vanishing("skin-1seg", "12", "4", "skin", "track", "--calibration", str(cal_path), "--kb", "60",
-                     "--duration", "60", "--csv", str(csv_path))
+    run = _vanishing("skin-1seg", csv_path, 21, "skin", "track", "--calibration", str(cal_path), "--kb", "60",
+                     "--duration", "600")
     last = run.stderr.splitlines()[-1]
     assert run.returncode == 1 and "Traceback" not in run.stderr, run.stderr
     assert last.startswith("softloop: error: port ") and "vanished" in last, last
     assert "vent not confirmed for actuator 1 of skin 1" in last and last.endswith("control stopped"), last
     rows = csv_path.read_text().splitlines()
-    assert rows[0].startswith("time_s,") and len(rows) > 20
+    assert rows[0].startswith("time_s,") and len(rows) >= 21
 
 
 def test_a_port_that_vanishes_mid_step_test_keeps_the_trials_finished(tmp_path):
-    """Table D.2's trials go to --csv as each ends: the emulator stops for good 20 virtual seconds in
-    (3 s of boot, then 4 s trials), and the trials finished until then are in the file."""
+    """Table D.2's trials go to --csv as each ends: the trials finished before the port went are in
+    the file."""
     csv_path = tmp_path / "d2.csv"
-    run = _vanishing("regulator-bench", "20", "10", "regulator", "step-test", "38", "--setpoints", "34,69,103",
-                     "--duration", "4", "--trials", "2", "--csv", str(csv_path))
+    run = _vanishing("regulator-bench", csv_path, 3, "regulator", "step-test", "38", "--setpoints", "34,69,103",
+                     "--duration", "4", "--trials", "2")
     assert run.returncode == 1 and run.stderr.count("\n") == 1 and "vanished" in run.stderr, run.stderr
     rows = csv_path.read_text().splitlines()
     assert rows[0] == "setpoint_kpa,trial,setpoint_counts,atmosphere_kpa,settling_time_s,overshoot_pct," \
                       "steady_state_error_kpa"
-    assert [r.split(",")[:2] for r in rows[1:3]] == [["34", "1"], ["34", "2"]] and 3 <= len(rows) < 7
+    assert [r.split(",")[:2] for r in rows[1:3]] == [["34", "1"], ["34", "2"]] and len(rows) < 7

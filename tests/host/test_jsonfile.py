@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from host.jsonfile import read_json, write_json
+from host.jsonfile import check_writable_whole, read_json, write_json
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -48,6 +48,20 @@ def test_a_write_that_fails_part_way_leaves_the_old_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json"]
 
 
-def test_no_such_directory_is_one_line(tmp_path):
-    with pytest.raises(ValueError, match=r"^cannot write .*/nodir/c\.json: No such file or directory$"):
-        write_json(tmp_path / "nodir" / "c.json", {})
+def test_what_cannot_be_replaced_is_refused_in_one_line(tmp_path):
+    with pytest.raises(ValueError, match=r"^cannot write .*/nodir/c\.json: no such directory$"):
+        check_writable_whole(tmp_path / "nodir" / "c.json")
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match=r"^cannot write .*/pipe: not a regular file$"):
+        write_json(fifo, {})
+    assert fifo.is_fifo()                               # not replaced by a regular file
+
+
+def test_a_symlinked_file_is_rewritten_where_it_points(tmp_path):
+    real = tmp_path / "real.json"
+    write_json(real, {"v": 1})
+    link = tmp_path / "cal.json"
+    link.symlink_to(real)
+    write_json(link, {"v": 2})
+    assert link.is_symlink() and json.loads(real.read_text()) == {"v": 2}

@@ -395,6 +395,13 @@ def test_cli_calibrate_learn_track(tmp_path, capsys):
     assert [(r["actuator"], r["setpoint_psi"]) for r in rows] == [(str(i), p) for i in "1234" for p in ("15", "18.5", "22")]
     kb = json.loads(cal.read_text())["skins"][0]["kb_n_m2"] * 1e3
     assert sum(float(r["kb_kn_mm2"]) for r in rows) / 12 == pytest.approx(kb, abs=0.01)
+    # the same mid-calibration: one line, the actuators vented, and the file given to --out untouched
+    before = cal.read_bytes()
+    assert main(["--port", f"{url}&skin1.v1.disconnect_s=8", "skin", "calibrate", "--repeats", "1",
+                 "--sensor-step", "12.5", "--actuator-step", "10", "--out", str(cal)]) == 1
+    error = capsys.readouterr().err.splitlines()[-1]
+    assert error.startswith("softloop: error: ") and error.endswith("actuators vented, calibration stopped"), error
+    assert cal.read_bytes() == before
     # a board whose wires come off mid-learning: the learning stops with one line, the actuators
     # vented, and the estimates made until then are kept
     cut = tmp_path / "cut.csv"
