@@ -33,6 +33,8 @@ def check_writable_whole(path: str | Path) -> None:
     where = os.path.dirname(target)
     if not os.path.isdir(where):
         raise ValueError(f"cannot write {path}: no such directory")
+    if os.path.isdir(target):
+        raise ValueError(f"cannot write {path}: it is a directory")
     if os.path.exists(target) and not stat.S_ISREG(os.stat(target).st_mode):
         raise ValueError(f"cannot write {path}: not a regular file")
     if not os.access(where, os.W_OK):

@@ -253,5 +253,5 @@ def clamp_psi(p: float, lo: float = MIN_PSI, hi: float = MAX_PSI) -> tuple[float
     return float(p), False
 
 
-__all__ = ["LAB_LAYOUTS", "MAX_PSI", "MIN_PSI", "ControlStopped", "Skin", "SkinLayout", "clamp_psi", "detect_skins",
-           "instruments_of", "lab_layouts", "second_moment_m4", "vent_all", "venting"]
+__all__ = ["LAB_LAYOUTS", "MAX_PSI", "MIN_PSI", "ControlStopped", "Skin", "SkinLayout", "clamp_psi",
+           "detect_skins", "instruments_of", "lab_layouts", "second_moment_m4", "vent_all", "venting"]

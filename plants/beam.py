@@ -188,10 +188,11 @@ prismatic / non-homogeneous 1.41 (p = 0.10) do not. Sizes: any compliance betwee
 set and the gauges gives scatter only in proportion to the part of the holding torque that is not
 linear in the angle or depends on the history, and a free-use bias in proportion to all of it, so
 thesis-sized intervals from the structure need such torques of the order of the elastic ones.
-With the outside clamped at the very end, ~10 deg on the prismatic beam takes an outside creep fraction near 1 at ~1.5 s, or pad friction
-of ~2.5 mN m (25 times the estimate below: the free beam would stick 6-9 deg short of equilibrium and
-miss its 0.7 A and cooling behaviour). None of this is calibrated in: creep and friction keep their
-estimates, and tests/host/test_beam_calibration_evidence.py records the intervals, the order and both
+With the outside clamped at the very end, ~10 deg on the prismatic beam takes an outside creep
+fraction near 1 at ~1.5 s, or pad friction of ~2.5 mN m (25 times the estimate below: the free beam
+would stick 6-9 deg short of equilibrium and miss its 0.7 A and cooling behaviour). None of this is
+calibrated in: creep and friction keep their estimates, and tests/host/test_beam_calibration_evidence.py
+records the intervals, the order and both
 gaps.
 
 Why these terms:

@@ -126,8 +126,8 @@ def test_thesis_interval_sizes():
 
 @pytest.mark.xfail(strict=True, reason="order: 0.175 / 0.334 / 0.238 deg (P / NP / NH): the de-twinned "
                    "cold coils' slack beyond ~12 deg (a fixed nonlinearity, nearly beam-independent) "
-                   "dominates, the kink adds a systematic step to the non-prismatic beam, and span creep, the one source ranked as 4.6, is a fifth of it; "
-                   "localization ranks the non-homogeneous beam best (plants/beam.py, 'Where the scatter "
+                   "dominates, the kink adds a systematic step to the non-prismatic beam, and span creep, "
+                   "the one source ranked as 4.6, is a fifth of it; localization ranks the non-homogeneous beam best (plants/beam.py, 'Where the scatter "
                    "comes from')")
 def test_thesis_order_non_prismatic_smallest():
     got = {beam: calibration(beam, 0).interval95_deg for beam in BEAMS}

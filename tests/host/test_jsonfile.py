@@ -51,6 +51,8 @@ def test_a_write_that_fails_part_way_leaves_the_old_file(tmp_path):
 def test_what_cannot_be_replaced_is_refused_in_one_line(tmp_path):
     with pytest.raises(ValueError, match=r"^cannot write .*/nodir/c\.json: no such directory$"):
         check_writable_whole(tmp_path / "nodir" / "c.json")
+    with pytest.raises(ValueError, match=r"^cannot write .*: it is a directory$"):
+        check_writable_whole(tmp_path)
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
     with pytest.raises(ValueError, match=r"^cannot write .*/pipe: not a regular file$"):

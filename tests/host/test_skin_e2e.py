@@ -392,7 +392,8 @@ def test_cli_calibrate_learn_track(tmp_path, capsys):
                  "--csv", str(learned)]) == 0
     capsys.readouterr()
     rows = list(csv.DictReader(learned.open()))
-    assert [(r["actuator"], r["setpoint_psi"]) for r in rows] == [(str(i), p) for i in "1234" for p in ("15", "18.5", "22")]
+    assert [(r["actuator"], r["setpoint_psi"]) for r in rows] == [(str(i), p) for i in "1234"
+                                                                  for p in ("15", "18.5", "22")]
     kb = json.loads(cal.read_text())["skins"][0]["kb_n_m2"] * 1e3
     assert sum(float(r["kb_kn_mm2"]) for r in rows) / 12 == pytest.approx(kb, abs=0.01)
     # the same mid-calibration: one line, the actuators vented, and the file given to --out untouched
